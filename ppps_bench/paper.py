@@ -1,0 +1,70 @@
+"""Numbers printed in Shen et al., Machines 2024, 12(11), 782, kept for side-by-side reports.
+
+Nothing here is computed; every value is transcribed from the paper. DESIGN.md §2 explains
+the five Table 2 entries that contradict the paper's own Eq. 6.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Table 1, mm (structural) and mm / degrees (technical)
+TABLE1 = {"L": 4682.0, "W": 5960.0, "l": 2682.0, "w": 3980.0, "H": 1055.0}
+TABLE1_LIMITS = {"travel_x": 300.0, "travel_y": 300.0, "travel_z": 200.0, "ball_hinge_deg": 5.0}
+
+#: Table 2 poses [x, y, z mm, alpha, beta, gamma deg]
+TABLE2_POSES = np.array(
+    [
+        [0, 0, 1055, 0, 0, 0],
+        [10, 10, 1105, 0, 0, 0],
+        [0, 0, 1055, 2, 0, 0],
+        [0, 0, 1055, 0, 2, 0],
+        [0, 0, 1055, 0, 0, 2],
+        [10, 10, 1105, 2, 2, 2],
+    ],
+    dtype=float,
+)
+#: Table 2 drive variations [dx1, dy1, dy2, dz1, dz2, dz3], mm, as printed
+TABLE2_DRIVES = np.array(
+    [
+        [0, 0, 0, 0, 0, 0],
+        [10, 10, 10, 50, 50, 50],
+        [-0.81, 1.21, 1.21, -69.45, -69.45, 69.45],
+        [-70.26, 0, 0, -46.80, 46.80, 46.80],
+        [69.45, 48.01, -45.58, 0, 0, 0],
+        [8.36, 59.11, -34.43, -66.20, 27.39, 106.20],
+    ],
+    dtype=float,
+)
+#: (row, column) of the Table 2 entries that contradict Eq. 6 (DESIGN.md §2)
+TABLE2_CONTRADICTIONS = ((2, 0), (3, 0), (4, 0), (5, 0), (5, 5))
+TABLE2_CONTRADICTION_REASONS = {
+    (2, 0): "pure alpha rotation: Eq. 6 gives dx1 = 0 exactly",
+    (3, 0): "pure beta rotation: Eq. 6 gives dx1 = l/2 (cos b - 1) = -0.82",
+    (4, 0): "pure gamma rotation: Eq. 6 gives dx1 = 68.63",
+    (5, 0): "combined pose: Eq. 6 gives dx1 = 75.35",
+    (5, 5): "combined pose: Eq. 6 gives dz3 = 166.21 (the table prints 106.20)",
+}
+
+#: Eq. 20 verification trajectory: final values and durations
+EQ20_ROTATION_DEG = (1.38, 1.236, 1.1319)
+EQ20_ROTATION_T = 47.1866
+EQ20_TRANSLATION_MM = (183.0569, 660.1695, 207.5794)
+EQ20_TRANSLATION_T = 129.6866
+
+#: §6.2 and the abstract: WOA-RBF results on the verification trajectory
+PAPER_RESULTS = {
+    "improvement/mean_x_pct": 96.2,
+    "improvement/mean_y_pct": 97.4,
+    "improvement/mean_z_pct": 95.7,
+    "improvement/max_x_pct": 93.9,
+    "improvement/max_y_pct": 97.8,
+    "improvement/max_z_pct": 94.2,
+    "improvement/mean_pose_pct": 85.07,
+    "before/mean_position_error_mm": 0.173,
+    "after/mean_position_error_mm": 0.002,
+}
+#: §6.2 optimizer settings
+PAPER_OPTIMIZER = {"population_size": 50, "max_iter": 500, "tol": 1e-5}
+#: §6.1 dataset protocol
+PAPER_DATASET = {"n_poses": 600, "n_train": 500, "n_test": 100, "n_trajectory": 600}
