@@ -64,3 +64,11 @@ def rotation_and_derivatives(
     dR[:, 2, 1, 2] = cg * sb * ca + sg * sa
     dR[:, 2, 2, :] = 0.0
     return R, dR
+
+
+def angles_from_rotation(R: np.ndarray) -> np.ndarray:
+    """Inverse of Eq. 2 for |beta| < 90°: (N, 3, 3) -> (alpha, beta, gamma) (N, 3), radians."""
+    beta = -np.arcsin(np.clip(R[:, 2, 0], -1.0, 1.0))
+    alpha = np.arctan2(R[:, 2, 1], R[:, 2, 2])
+    gamma = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    return np.column_stack([alpha, beta, gamma])

@@ -1,0 +1,98 @@
+"""Simulated cell: uncompensated error statistics over 20 seeds, oracle residual, timings.
+
+Usage: ``python experiments/bench_simulation.py [--seeds 20] [--repeats 7] [--out DIR]``.
+For each preset prints the uncompensated mean position error along Eq. 20 (median, mean, IQR
+over seeds) beside the paper's 0.173 mm and the oracle's largest residual; then the median
+time to build the paper dataset (600 poses) and to score one compensation on the 600-pose
+trajectory. Writes ``simulation.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from ppps_bench import paper
+from ppps_bench.simulation import Oracle, build_dataset, evaluate_compensation, make_cell
+from ppps_bench.trajectories import paper_eq20
+from ppps_bench.validation import POSE_AXES
+
+
+def median_seconds(fn, repeats: int) -> float:
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--out", type=Path, default=Path("experiments/results/simulation"))
+    args = parser.parse_args()
+    warnings.simplefilter("ignore")  # Eq. 20 leaves Table 1's travel; known and documented
+    console = Console()
+    traj = paper_eq20()
+    results: dict = {"paper_before_mean_position_error_mm": 0.173, "presets": {}}
+
+    table = Table(title=f"Uncompensated error along Eq. 20, seeds 0-{args.seeds - 1}")
+    for col in ("preset", "mean pos. err. mm: mean", "median [IQR]", "paper", "oracle residual"):
+        table.add_column(col, justify="right")
+    for preset in ("paper", "tracker", "compliant", "none"):
+        before, axes, residual, eps = [], [], [], []
+        for seed in range(args.seeds):
+            cell = make_cell(preset, seed)
+            ds = build_dataset(cell, seed=seed, trajectory=traj)
+            score = evaluate_compensation(cell, Oracle(cell), traj, ds, limits="warn")
+            before.append(score.metrics["before/mean_position_error_mm"])
+            axes.append([score.metrics[f"before/mean_abs_{a}"] for a in POSE_AXES])
+            residual.append(np.abs(score.after).max())
+            eps.append(np.mean([score.metrics[k] for k in score.metrics if "eps_mean" in k]))
+        q1, med, q3 = np.percentile(before, [25, 50, 75])
+        results["presets"][preset] = {
+            "before_mean_position_error_mm": before,
+            "before_mean_abs_per_axis_mean_over_seeds": dict(
+                zip(POSE_AXES, np.mean(axes, axis=0).tolist(), strict=True)
+            ),
+            "oracle_max_residual": float(np.max(residual)),
+            "oracle_eps_mean_mm": float(np.mean(eps)),
+        }
+        table.add_row(
+            preset,
+            f"{np.mean(before):.4f}",
+            f"{med:.4f} [{q1:.4f}, {q3:.4f}]",
+            f"{paper.PAPER_RESULTS['before/mean_position_error_mm']}",
+            f"{np.max(residual):.1e}",
+        )
+    console.print(table)
+
+    cell = make_cell("tracker", 0)
+    ds = build_dataset(cell, seed=0, trajectory=traj)
+    oracle = Oracle(cell)
+    t_build = median_seconds(lambda: build_dataset(cell, seed=0, trajectory=traj), args.repeats)
+    t_score = median_seconds(
+        lambda: evaluate_compensation(cell, oracle, traj, ds, limits="warn"), args.repeats
+    )
+    results["timing_s"] = {"build_dataset_600": t_build, "score_trajectory_600": t_score}
+    console.print(
+        f"median of {args.repeats}: build 600-pose dataset {t_build * 1e3:.1f} ms, "
+        f"score 600-pose trajectory {t_score * 1e3:.1f} ms (tracker preset)"
+    )
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "simulation.json").write_text(json.dumps(results, indent=2))
+    console.print(f"saved {args.out / 'simulation.json'}")
+
+
+if __name__ == "__main__":
+    main()
