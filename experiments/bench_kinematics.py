@@ -10,25 +10,15 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import time
 from pathlib import Path
 
 import numpy as np
 
 from ppps_bench.mechanism import Mechanism
+from ppps_bench.timing import median_seconds
 from ppps_bench.workspace import sample_workspace
 
 GOALS = {"ik": 2e6, "fk": 1e5, "error_jacobian": 5e4}
-
-
-def median_rate(fn, n: int, repeats: int) -> tuple[float, list[float]]:
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return n / float(np.median(times)), times
 
 
 def main() -> None:
@@ -56,7 +46,8 @@ def main() -> None:
     results = {}
     print(f"{'case':28s} {'poses/s (median)':>18s} {'goal':>10s}")
     for name, fn in cases.items():
-        rate, times = median_rate(fn, args.n, args.repeats)
+        seconds, times = median_seconds(fn, args.repeats)
+        rate = args.n / seconds
         goal = next((g for k, g in GOALS.items() if name.startswith(k)), None)
         results[name] = {"poses_per_s": rate, "seconds": times, "goal": goal}
         flag = "" if goal is None else ("ok" if rate >= goal else "BELOW GOAL")

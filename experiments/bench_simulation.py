@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 import warnings
 from pathlib import Path
 
@@ -21,18 +20,9 @@ from rich.table import Table
 
 from ppps_bench import paper
 from ppps_bench.simulation import Oracle, build_dataset, evaluate_compensation, make_cell
+from ppps_bench.timing import median_seconds
 from ppps_bench.trajectories import paper_eq20
 from ppps_bench.validation import POSE_AXES
-
-
-def median_seconds(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
 
 
 def main() -> None:
@@ -80,8 +70,8 @@ def main() -> None:
     cell = make_cell("tracker", 0)
     ds = build_dataset(cell, seed=0, trajectory=traj)
     oracle = Oracle(cell)
-    t_build = median_seconds(lambda: build_dataset(cell, seed=0, trajectory=traj), args.repeats)
-    t_score = median_seconds(
+    t_build, _ = median_seconds(lambda: build_dataset(cell, seed=0, trajectory=traj), args.repeats)
+    t_score, _ = median_seconds(
         lambda: evaluate_compensation(cell, oracle, traj, ds, limits="warn"), args.repeats
     )
     results["timing_s"] = {"build_dataset_600": t_build, "score_trajectory_600": t_score}

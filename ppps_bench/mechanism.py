@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg import block_diag
 
 from ppps_bench.rotations import rotation_and_derivatives
 from ppps_bench.structural_errors import BLOCKS, N_ERRORS, StructuralErrors
@@ -172,6 +173,7 @@ class Mechanism:
         if np.any(np.abs(dets) < 1e-6):
             raise ValueError(f"direction errors make a chain's joint axes degenerate: det {dets}")
         self._Einv = np.linalg.inv(E)
+        self._Einv_block = block_diag(*self._Einv).T
         self._nominal_axes = not np.any(e.direction_offsets())
         self._act = self.actuation.flat_index
         self._check_actuation()
@@ -230,9 +232,8 @@ class Mechanism:
         R, dR = rotation_and_derivatives(poses_rad[:, 3:], derivatives)
         u = R @ self._lam.T  # (N, 3, 4)
         u = u.transpose(0, 2, 1) + (poses_rad[:, None, :3] - self._base[None])
-        if not self._nominal_axes:
-            for c in range(4):  # four 3x3 products: faster than one batched matmul
-                u[:, c] = u[:, c] @ self._Einv[c].T
+        if not self._nominal_axes:  # all four E_c^-1 at once: one (N, 12) x (12, 12) product
+            u = (u.reshape(-1, 12) @ self._Einv_block).reshape(-1, 4, 3)
         return u, R, dR
 
     def _readings(self, poses_rad: np.ndarray) -> np.ndarray:

@@ -64,6 +64,9 @@ PAPER_RESULTS = {
     "before/mean_position_error_mm": 0.173,
     "after/mean_position_error_mm": 0.002,
 }
+#: §4.2, Fig. 5 discussion: "the x-direction positional error being most affected, reaching
+#: 0.23 mm" under 1 mm spherical-joint errors on all four chains
+FOUR_CHAIN_LAMBDA_X_MM = 0.23
 #: §6.2 optimizer settings
 PAPER_OPTIMIZER = {"population_size": 50, "max_iter": 500, "tol": 1e-5}
 #: §6.1 dataset protocol

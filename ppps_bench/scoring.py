@@ -23,6 +23,8 @@ class Score:
     after: np.ndarray  # (N, 6) reached - target with compensation
     predicted: np.ndarray  # (N, 6) drive corrections commanded on the trajectory, mm
     eps: np.ndarray | None = None  # (N_test, 6) |Δd_hat - Δd| on the test split, mm
+    test_predicted: np.ndarray | None = None  # (N_test, 6) Δd_hat on the test split, mm
+    test_exact: np.ndarray | None = None  # (N_test, 6) noise-free drive error there, mm
 
 
 def pose_error(
@@ -64,14 +66,14 @@ def pose_metrics(before: np.ndarray, after: np.ndarray) -> dict[str, float]:
 
 
 def prediction_metrics(
-    predicted: np.ndarray, target: np.ndarray
+    predicted: np.ndarray, target: np.ndarray, name: str = "eps"
 ) -> tuple[dict[str, float], np.ndarray]:
     """``eps = |Δd_hat - Δd|`` per drive: mean and max (paper §6.2, Fig. 12)."""
     eps = np.abs(np.asarray(predicted) - np.asarray(target))
     out = {}
     for k, drive in enumerate(DRIVES):
-        out[f"prediction/eps_mean_{drive}"] = float(eps[:, k].mean())
-        out[f"prediction/eps_max_{drive}"] = float(eps[:, k].max())
+        out[f"prediction/{name}_mean_{drive}"] = float(eps[:, k].mean())
+        out[f"prediction/{name}_max_{drive}"] = float(eps[:, k].max())
     return out, eps
 
 
@@ -86,7 +88,8 @@ def evaluate_compensation(
 
     Commands ``IK_nom(P*) + Δd_hat(P*)`` on the real cell, runs its FK and compares the reached
     pose with ``P*``; without compensation ``IK_nom(P*)`` is commanded. With a ``dataset``, the
-    prediction deviation on its test split is added.
+    prediction deviation on its test split is added, against the measured targets
+    (``prediction/eps_*``) and against the noise-free drive error (``prediction/eps_exact_*``).
     """
     targets, _ = as_batch(trajectory, "trajectory", "[x, y, z mm, alpha, beta, gamma deg]")
     before = pose_error(cell, targets, None, limits)
@@ -98,11 +101,16 @@ def evaluate_compensation(
         )
     after = pose_error(cell, targets, predicted, limits)
     metrics = pose_metrics(before, after)
-    eps = None
+    eps = test_predicted = test_exact = None
     if dataset is not None:
-        pred_metrics, eps = prediction_metrics(model.predict(dataset.X_test), dataset.Y_test)
+        test_predicted = np.asarray(model.predict(dataset.X_test), dtype=float)
+        pred_metrics, eps = prediction_metrics(test_predicted, dataset.Y_test)
         metrics.update(pred_metrics)
-    return Score(metrics, targets, before, after, predicted, eps)
+        # against the noise-free drive error at the same inputs: with a tracker, the measured
+        # targets carry the measurement noise, which no model should learn
+        test_exact = cell.drive_error(dataset.X_test)
+        metrics.update(prediction_metrics(test_predicted, test_exact, "eps_exact")[0])
+    return Score(metrics, targets, before, after, predicted, eps, test_predicted, test_exact)
 
 
 def score_compensation(

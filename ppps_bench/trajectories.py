@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ppps_bench import paper
-from ppps_bench.validation import POSE_AXES, as_batch
+from ppps_bench.validation import POSE_AXES, as_batch, check_limit_mode
 
 
 def quintic(tau: np.ndarray) -> np.ndarray:
@@ -78,3 +79,40 @@ def save_csv(path: str | Path, poses: np.ndarray) -> None:
     """Write poses (N, 6) [mm, deg] in the format :func:`load_csv` reads."""
     P, _ = as_batch(poses, "poses", "[x, y, z mm, alpha, beta, gamma deg]")
     np.savetxt(path, P, delimiter=",", header=",".join(POSE_AXES), comments="", fmt="%.10g")
+
+
+TRAJECTORY_KINDS = ("paper_eq20", "paper_eq20_feasible", "csv")
+
+
+@dataclass(frozen=True)
+class TrajectorySpec:
+    """A verification trajectory as config: ``kind`` (``paper_eq20``, ``paper_eq20_feasible``
+    or ``csv`` with ``path``), its length ``n`` and the limit-check ``limits`` mode used when
+    it is commanded (Eq. 20 exceeds Table 1's travel, so it runs in ``warn`` mode)."""
+
+    kind: str = "paper_eq20"
+    n: int = 600
+    path: str | None = None
+    fraction: float = 0.95
+    limits: str = "warn"
+
+    def __post_init__(self) -> None:
+        if self.kind not in TRAJECTORY_KINDS:
+            raise ValueError(
+                f"trajectory.kind must be one of {TRAJECTORY_KINDS}, got {self.kind!r}"
+            )
+        if self.kind == "csv" and not self.path:
+            raise ValueError("trajectory.path is required when trajectory.kind is 'csv'")
+        if self.kind == "csv" and not Path(self.path).is_file():  # type: ignore[arg-type]
+            raise ValueError(f"trajectory.path: no such CSV file {self.path}")
+        if not isinstance(self.n, int) or self.n < 2:
+            raise ValueError(f"trajectory.n must be an integer >= 2, got {self.n!r}")
+        check_limit_mode(self.limits)
+
+    def poses(self, mechanism: object) -> np.ndarray:
+        """The trajectory (n, 6) [mm, deg] for ``mechanism`` (its home height and travel)."""
+        if self.kind == "csv":
+            return load_csv(self.path)  # type: ignore[arg-type]
+        if self.kind == "paper_eq20_feasible":
+            return paper_eq20_feasible(mechanism, self.n, self.fraction)
+        return paper_eq20(self.n, mechanism.geometry.H)  # type: ignore[attr-defined]

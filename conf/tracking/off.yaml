@@ -1,0 +1,4 @@
+enabled: false
+uri: null
+artifact_location: null
+experiment_name: ppps-bench

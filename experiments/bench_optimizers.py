@@ -1,0 +1,641 @@
+"""Quality and speed of our WOA/PSO against mealpy, pyswarms, cmaes, Optuna and random search.
+
+Usage::
+
+    python experiments/bench_optimizers.py [--seeds 10] [--budget 25000] [--dim 30] [--quick]
+        [--optuna-budget 2500] [--optuna-seeds N] [--jobs 2] [--speed-reps 3]
+        [--out experiments/results/optimizers]
+
+Quality: every optimizer gets the same number of objective evaluations (``--budget``, default
+population 50 x 500 iterations) on sphere, Rosenbrock, Rastrigin, Ackley and Griewank in
+``--dim`` dimensions, plain and shifted (optimum at ``o ~ U(-0.4 w, 0.4 w)`` per dimension,
+``w = upper - lower``, drawn per seed; Rosenbrock uses ``z = x - o + 1``). Optuna's CmaEsSampler
+costs milliseconds per trial, so it runs with ``--optuna-budget`` evaluations (table "at the Optuna
+budget"); the ``cmaes`` library (the same algorithm) runs with the full budget. pyswarms draws from
+numpy's global RNG, which this script never seeds, so its numbers vary between runs (its initial
+swarm comes from the seeded generator). Peers not installed are skipped with a note.
+
+Speed: wall time of ours vs mealpy at the same budget (pop 50 x 500) on the shifted 30-D
+Rastrigin and on a batched RBF-network fitness (centres and widths of 10 Gaussian units, output
+weights by ridge least squares, MSE on 500 x 6 -> 6 data), median over ``--speed-reps``, in this
+process, single-threaded BLAS. Ours evaluates the population in one call; mealpy calls the same
+function once per individual.
+
+Writes ``optimizers.json``, ``summary.md`` and ``convergence.png`` under ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import logging
+import os
+import platform
+import time
+import warnings
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ppps_bench.optim import PSO, WOA
+
+POP = 50
+GRID_POINTS = 100
+PSO_PARAMS = {"w": 0.7298, "c1": 1.49618, "c2": 1.49618}  # Clerc constriction, inertia form
+
+
+# ----- test functions (batched: (n, d) -> (n,)) --------------------------------------------------
+def sphere(z: np.ndarray) -> np.ndarray:
+    return np.sum(z**2, axis=1)
+
+
+def rosenbrock(z: np.ndarray) -> np.ndarray:
+    return np.sum(100.0 * (z[:, 1:] - z[:, :-1] ** 2) ** 2 + (z[:, :-1] - 1.0) ** 2, axis=1)
+
+
+def rastrigin(z: np.ndarray) -> np.ndarray:
+    return 10.0 * z.shape[1] + np.sum(z**2 - 10.0 * np.cos(2.0 * np.pi * z), axis=1)
+
+
+def ackley(z: np.ndarray) -> np.ndarray:
+    a = -20.0 * np.exp(-0.2 * np.sqrt(np.mean(z**2, axis=1)))
+    return a - np.exp(np.mean(np.cos(2.0 * np.pi * z), axis=1)) + 20.0 + np.e
+
+
+def griewank(z: np.ndarray) -> np.ndarray:
+    i = np.sqrt(np.arange(1, z.shape[1] + 1))
+    return np.sum(z**2, axis=1) / 4000.0 - np.prod(np.cos(z / i), axis=1) + 1.0
+
+
+FUNCTIONS: dict[str, tuple[Callable[[np.ndarray], np.ndarray], float]] = {
+    "sphere": (sphere, 100.0),
+    "rosenbrock": (rosenbrock, 30.0),
+    "rastrigin": (rastrigin, 5.12),
+    "ackley": (ackley, 32.0),
+    "griewank": (griewank, 600.0),
+}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A test function on its box, optionally shifted; ``f`` is batched."""
+
+    func: str
+    shifted: bool
+    seed: int
+    dim: int
+
+    @property
+    def name(self) -> str:
+        return f"{'shifted ' if self.shifted else ''}{self.func}"
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        b = FUNCTIONS[self.func][1]
+        return -b * np.ones(self.dim), b * np.ones(self.dim)
+
+    def shift(self) -> np.ndarray:
+        lo, hi = self.bounds()
+        if not self.shifted:
+            return np.zeros(self.dim) + (1.0 if self.func == "rosenbrock" else 0.0)
+        key = list(FUNCTIONS).index(self.func)
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(key, 7)))
+        return rng.uniform(-0.4 * (hi - lo), 0.4 * (hi - lo))
+
+    def make(self) -> Callable[[np.ndarray], np.ndarray]:
+        base = FUNCTIONS[self.func][0]
+        offset = self.shift() - (1.0 if self.func == "rosenbrock" else 0.0)
+        return lambda X: base(np.asarray(X, dtype=float) - offset)
+
+
+class Tracker:
+    """Counts evaluations and keeps the best-so-far value of each of the first ``budget``."""
+
+    def __init__(self, f: Callable[[np.ndarray], np.ndarray], budget: int) -> None:
+        self.f, self.budget = f, budget
+        self.best = np.full(budget, np.inf)
+        self.n, self.current = 0, np.inf
+
+    def batch(self, X: np.ndarray) -> np.ndarray:
+        y = self.f(X)
+        k = min(len(y), self.budget - self.n)
+        if k > 0:
+            run = np.minimum.accumulate(np.r_[self.current, y[:k]])[1:]
+            self.best[self.n : self.n + k] = run
+            self.current = run[-1]
+        self.n += len(y)
+        return y
+
+    def point(self, x: np.ndarray) -> float:
+        y = float(self.f(np.asarray(x, dtype=float)[None])[0])
+        if self.n < self.budget:
+            self.current = min(self.current, y)
+            self.best[self.n] = self.current
+        self.n += 1
+        return y
+
+
+# ----- optimizers ---------------------------------------------------------------------------------
+def run_ours(cls: type, tr: Tracker, lo: np.ndarray, hi: np.ndarray, seed: int) -> None:
+    cls(POP, tr.budget // POP, seed=seed).minimize(tr.batch, lo, hi)
+
+
+def run_mealpy(kind: str, tr: Tracker, lo: np.ndarray, hi: np.ndarray, seed: int) -> None:
+    from mealpy import PSO as MPSO
+    from mealpy import WOA as MWOA
+    from mealpy import FloatVar
+
+    epoch = tr.budget // POP - 1  # mealpy evaluates the initial population outside its epochs
+    model = (
+        MWOA.OriginalWOA(epoch=epoch, pop_size=POP)
+        if kind == "woa"
+        else MPSO.OriginalPSO(epoch=epoch, pop_size=POP, **PSO_PARAMS)
+    )
+    problem = {
+        "obj_func": tr.point,
+        "bounds": FloatVar(lb=lo.tolist(), ub=hi.tolist()),
+        "minmax": "min",
+        "log_to": None,
+    }
+    model.solve(problem, seed=seed)
+
+
+def run_pyswarms(tr: Tracker, lo: np.ndarray, hi: np.ndarray, seed: int) -> None:
+    import pyswarms
+
+    logging.getLogger("pyswarms").setLevel(logging.ERROR)
+    rng = np.random.default_rng(seed)
+    vmax = 0.2 * float(np.max(hi - lo))
+    opt = pyswarms.single.GlobalBestPSO(
+        n_particles=POP,
+        dimensions=lo.size,
+        options={"w": PSO_PARAMS["w"], "c1": PSO_PARAMS["c1"], "c2": PSO_PARAMS["c2"]},
+        bounds=(lo, hi),
+        bh_strategy="nearest",
+        velocity_clamp=(-vmax, vmax),
+        init_pos=lo + rng.random((POP, lo.size)) * (hi - lo),
+    )
+    opt.optimize(tr.batch, iters=tr.budget // POP, verbose=False)
+
+
+def run_cmaes(tr: Tracker, lo: np.ndarray, hi: np.ndarray, seed: int) -> None:
+    import cmaes
+
+    es = cmaes.CMA(
+        mean=(lo + hi) / 2, sigma=float(np.min(hi - lo)) / 6, bounds=np.c_[lo, hi], seed=seed
+    )
+    while tr.n < tr.budget:
+        sols = []
+        for _ in range(es.population_size):
+            x = es.ask()
+            sols.append((x, tr.point(x)))
+        es.tell(sols)
+
+
+def run_optuna_cma(tr: Tracker, lo: np.ndarray, hi: np.ndarray, seed: int) -> None:
+    import optuna
+    from optuna.distributions import FloatDistribution
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    names = [f"x{i}" for i in range(lo.size)]
+    space = {n: FloatDistribution(a, b) for n, a, b in zip(names, lo, hi, strict=True)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        study = optuna.create_study(sampler=optuna.samplers.CmaEsSampler(seed=seed))
+        for _ in range(tr.budget):
+            trial = study.ask(space)
+            params = trial.params  # a copy per access
+            study.tell(trial, tr.point(np.array([params[n] for n in names])))
+
+
+def run_random(tr: Tracker, lo: np.ndarray, hi: np.ndarray, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    while tr.n < tr.budget:
+        tr.batch(lo + rng.random((POP, lo.size)) * (hi - lo))
+
+
+OPTIMIZERS: dict[str, tuple[str | None, Callable[..., None]]] = {
+    "WOA (ours)": (None, lambda *a: run_ours(WOA, *a)),
+    "PSO (ours)": (None, lambda *a: run_ours(PSO, *a)),
+    "mealpy OriginalWOA": ("mealpy", lambda *a: run_mealpy("woa", *a)),
+    "mealpy OriginalPSO": ("mealpy", lambda *a: run_mealpy("pso", *a)),
+    "pyswarms GlobalBestPSO": ("pyswarms", run_pyswarms),
+    "cmaes CMA": ("cmaes", run_cmaes),
+    "Optuna CmaEsSampler": ("cmaes", run_optuna_cma),
+    "random search": (None, run_random),
+}
+
+
+def limit_threads() -> None:
+    """Single-threaded BLAS in every process, so timings do not depend on the worker count."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+
+
+def run_one(opt: str, problem: Problem, budget: int, checkpoints: tuple[int, ...] = ()) -> dict:
+    """One run: the best value after ``budget`` evaluations and the best-so-far curve on a grid
+    of ``GRID_POINTS`` evaluation counts plus ``checkpoints`` (6 significant digits)."""
+    f = problem.make()
+    lo, hi = problem.bounds()
+    tr = Tracker(f, budget)
+    t0 = time.perf_counter()
+    OPTIMIZERS[opt][1](tr, lo, hi, problem.seed)
+    seconds = time.perf_counter() - t0
+    if tr.n < budget:
+        raise RuntimeError(f"{opt} used {tr.n} < {budget} evaluations on {problem.name}")
+    grid = np.r_[
+        np.linspace(1, budget, GRID_POINTS).round(), [c for c in checkpoints if c <= budget]
+    ]
+    idx = np.unique(grid.astype(int)) - 1
+    return {
+        "optimizer": opt,
+        "problem": problem.name,
+        "seed": problem.seed,
+        "budget": budget,
+        "final": float(tr.best[-1]),
+        "curve_evals": (idx + 1).tolist(),
+        "curve": [float(f"{v:.6g}") for v in tr.best[idx]],
+        "seconds": seconds,
+    }
+
+
+# ----- speed ------------------------------------------------------------------------------------
+def rbf_fitness(seed: int = 12345, n: int = 500, hidden: int = 10) -> tuple:
+    """Batched MSE of an RBF network on synthetic 6 -> 6 data; returns (f, lower, upper).
+
+    A candidate holds ``hidden`` centres (6 each) and widths; the output weights (with bias) are
+    the ridge least-squares solution, as in the paper's WOA-RBF (Section 5.2).
+    """
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(-1.0, 1.0, (n, 6))
+    Y = np.sin(X @ rng.normal(size=(6, 6))) @ rng.normal(size=(6, 6)) * 0.1
+    Y += 0.001 * rng.normal(size=Y.shape)
+    xt, x2, ysum = np.ascontiguousarray(X.T), np.sum(X**2, axis=1), Y.sum(axis=0)
+
+    def f(P: np.ndarray) -> np.ndarray:
+        P = np.atleast_2d(P)
+        p = len(P)
+        C = P[:, : hidden * 6].reshape(p * hidden, 6)
+        E = C @ xt  # squared distances of all units of all candidates: (p * hidden, n)
+        E *= -2.0
+        E += x2
+        E += np.sum(C**2, axis=1)[:, None]
+        np.maximum(E, 0.0, out=E)
+        E *= (-0.5 / P[:, hidden * 6 :] ** 2).reshape(-1, 1)
+        np.exp(E, out=E)
+        phi = E.reshape(p, hidden, n)
+        s = phi.sum(axis=2)
+        G = np.empty((p, hidden + 1, hidden + 1))  # normal equations with a bias unit
+        G[:, :hidden, :hidden] = phi @ phi.transpose(0, 2, 1)
+        G[:, :hidden, hidden] = s
+        G[:, hidden, :hidden] = s
+        G[:, hidden, hidden] = n
+        G += 1e-8 * np.eye(hidden + 1)
+        B = np.empty((p, hidden + 1, Y.shape[1]))
+        B[:, :hidden] = phi @ Y
+        B[:, hidden] = ysum
+        W = np.linalg.solve(G, B)
+        R = phi.transpose(0, 2, 1) @ W[:, :hidden]
+        R += W[:, hidden : hidden + 1]
+        R -= Y
+        return np.einsum("pnk,pnk->p", R, R) / R[0].size
+
+    lower = np.r_[-np.ones(hidden * 6), np.full(hidden, 0.1)]
+    upper = np.r_[np.ones(hidden * 6), np.full(hidden, 3.0)]
+    return f, lower, upper
+
+
+class Timed:
+    """Callable wrapper that accumulates the seconds spent inside ``f``."""
+
+    def __init__(self, f: Callable[[np.ndarray], np.ndarray]) -> None:
+        self.f, self.seconds = f, 0.0
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        t0 = time.perf_counter()
+        y = self.f(X)
+        self.seconds += time.perf_counter() - t0
+        return y
+
+
+def speed(reps: int, dim: int) -> list[dict]:
+    """Median wall time (total and inside the fitness) and fitness, ours vs mealpy."""
+    from mealpy import PSO as MPSO
+    from mealpy import WOA as MWOA
+    from mealpy import FloatVar
+
+    rast = Problem("rastrigin", True, 0, dim)
+    f_rbf, lo_rbf, hi_rbf = rbf_fitness()
+    cases = {
+        f"shifted rastrigin {dim}-D": (rast.make(), *rast.bounds()),
+        f"RBF MSE ({lo_rbf.size}-D)": (f_rbf, lo_rbf, hi_rbf),
+    }
+    pairs = {"WOA": (WOA, MWOA.OriginalWOA, {}), "PSO": (PSO, MPSO.OriginalPSO, PSO_PARAMS)}
+    out = []
+    for case, (f, lo, hi) in cases.items():
+        for alg, (ours, theirs, kw) in pairs.items():
+            rows: dict[str, list[tuple[float, float, float]]] = {"ours": [], "mealpy": []}
+            for rep in range(reps):
+                timed = Timed(f)
+                t0 = time.perf_counter()
+                res = ours(POP, 500, seed=rep).minimize(timed, lo, hi)
+                rows["ours"].append((time.perf_counter() - t0, timed.seconds, res.best_f))
+                timed = Timed(f)
+                problem = {
+                    "obj_func": lambda x, timed=timed: float(timed(x[None])[0]),
+                    "bounds": FloatVar(lb=lo.tolist(), ub=hi.tolist()),
+                    "minmax": "min",
+                    "log_to": None,
+                }
+                t0 = time.perf_counter()
+                best = theirs(epoch=499, pop_size=POP, **kw).solve(problem, seed=rep)
+                total = time.perf_counter() - t0
+                rows["mealpy"].append((total, timed.seconds, float(best.target.fitness)))
+            med = {k: np.median(np.array(v), axis=0).tolist() for k, v in rows.items()}
+            (o_t, o_f, o_fit), (m_t, m_f, m_fit) = med["ours"], med["mealpy"]
+            out.append(
+                {
+                    "case": case,
+                    "algorithm": alg,
+                    "reps": reps,
+                    "ours_seconds": o_t,
+                    "ours_fitness_seconds": o_f,
+                    "mealpy_seconds": m_t,
+                    "mealpy_fitness_seconds": m_f,
+                    "speedup": m_t / o_t,
+                    "overhead_speedup": (m_t - m_f) / max(o_t - o_f, 1e-12),
+                    "ours_median_fitness": o_fit,
+                    "mealpy_median_fitness": m_fit,
+                }
+            )
+    return out
+
+
+# ----- reporting --------------------------------------------------------------------------------
+def summarize(runs: list[dict], key: str = "final") -> dict:
+    table: dict[str, dict[str, dict[str, float]]] = {}
+    for r in runs:
+        table.setdefault(r["problem"], {}).setdefault(r["optimizer"], []).append(r[key])
+    return {
+        p: {
+            o: {
+                "median": float(np.median(v)),
+                "q25": float(np.percentile(v, 25)),
+                "q75": float(np.percentile(v, 75)),
+                "n": len(v),
+            }
+            for o, v in opts.items()
+        }
+        for p, opts in table.items()
+    }
+
+
+def at_evals(run: dict, evals: int) -> float:
+    i = int(np.searchsorted(run["curve_evals"], evals, side="right")) - 1
+    return run["curve"][i]
+
+
+def wilcoxon_woa_pso(runs: list[dict]) -> dict[str, dict]:
+    from scipy.stats import wilcoxon
+
+    out = {}
+    for p in dict.fromkeys(r["problem"] for r in runs):
+        by = {
+            o: {r["seed"]: r["final"] for r in runs if r["problem"] == p and r["optimizer"] == o}
+            for o in ("WOA (ours)", "PSO (ours)")
+        }
+        seeds = sorted(set(by["WOA (ours)"]) & set(by["PSO (ours)"]))
+        a = np.array([by["WOA (ours)"][s] for s in seeds])
+        b = np.array([by["PSO (ours)"][s] for s in seeds])
+        try:
+            pval = float(wilcoxon(a, b).pvalue)
+        except ValueError:
+            pval = float("nan")
+        out[p] = {
+            "p_value": pval,
+            "n": len(seeds),
+            "woa_better": int(np.sum(a < b)),
+            "pso_better": int(np.sum(b < a)),
+            "ties": int(np.sum(a == b)),
+        }
+    return out
+
+
+def fmt(s: dict) -> str:
+    return f"{s['median']:.3g} [{s['q25']:.3g}, {s['q75']:.3g}]"
+
+
+def markdown_table(summary: dict, optimizers: list[str], problems: list[str]) -> str:
+    head = "| problem | " + " | ".join(optimizers) + " |"
+    lines = [head, "|" + "---|" * (len(optimizers) + 1)]
+    for p in problems:
+        cells = [fmt(summary[p][o]) if o in summary.get(p, {}) else "-" for o in optimizers]
+        lines.append(f"| {p} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def plot(runs: list[dict], problems: list[str], optimizers: list[str], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ncol = len(FUNCTIONS)
+    fig, axes = plt.subplots(2, ncol, figsize=(4 * ncol, 7), squeeze=False)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, p in enumerate(problems):
+        ax = axes[int(p.startswith("shifted")), list(FUNCTIONS).index(p.split()[-1])]
+        panel = {
+            o: [r for r in runs if r["problem"] == p and r["optimizer"] == o] for o in optimizers
+        }
+        values = np.concatenate([np.ravel([r["curve"] for r in rs]) for rs in panel.values() if rs])
+        positive = values[values > 0]
+        floor = positive.min() / 10 if positive.size else 1e-16  # exact zeros are drawn here
+        for j, (o, rs) in enumerate(panel.items()):
+            if not rs:
+                continue
+            curves = np.maximum(np.array([r["curve"] for r in rs]), floor)
+            x = np.array(rs[0]["curve_evals"])
+            q25, med, q75 = np.percentile(curves, [25, 50, 75], axis=0)
+            c = colors[j % len(colors)]
+            ax.plot(x, med, color=c, label=o if k == 0 else None, lw=1.3)
+            ax.fill_between(x, q25, q75, color=c, alpha=0.2, lw=0)
+        ax.set_yscale("log")
+        ax.set_title(
+            p + (f"  (0 drawn at {floor:.0e})" if np.any(values == 0) else ""), fontsize=10
+        )
+        ax.set_xlabel("evaluations")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("best fitness (median, IQR)")
+    axes[1, 0].set_ylabel("best fitness (median, IQR)")
+    fig.legend(loc="lower center", ncol=min(len(optimizers), 8), fontsize=8)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def peer_versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"numpy": np.__version__}
+    for name in ("scipy", "optuna", "mealpy", "pyswarms", "cmaes"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def write_outputs(payload: dict, out: Path) -> None:
+    """Write optimizers.json, summary.md and convergence.png; print the summary."""
+    cfg, runs = payload["config"], payload["runs"]
+    optimizers = [o for o in OPTIMIZERS if any(r["optimizer"] == o for r in runs)]
+    names = [f"{pre}{fn}" for pre in ("", "shifted ") for fn in FUNCTIONS]
+    out.mkdir(parents=True, exist_ok=True)
+    plot(runs, names, optimizers, out / "convergence.png")
+    full_opts = [o for o in optimizers if o != "Optuna CmaEsSampler"]
+    md = [
+        f"# Optimizer benchmark ({cfg['dim']}-D, budget {cfg['budget']}, {cfg['seeds']} seeds)",
+        "",
+        "Best fitness after the budget: median [Q1, Q3] over seeds.",
+        "",
+        markdown_table(payload["summary"], full_opts, names),
+        "",
+        f"At the Optuna budget ({cfg['optuna_budget_used']} evaluations, "
+        f"{cfg['optuna_seeds_used']} seeds):",
+        "",
+        markdown_table(payload["summary_at_optuna_budget"], optimizers, names),
+        "",
+        "Wilcoxon signed-rank test, WOA (ours) vs PSO (ours), paired by seed (two-sided):",
+        "",
+        "| problem | p-value | WOA better | PSO better | ties |",
+        "|---|---|---|---|---|",
+        *[
+            f"| {p} | {w['p_value']:.3g} | {w['woa_better']} | {w['pso_better']} | {w['ties']} |"
+            for p, w in payload["wilcoxon_woa_vs_pso"].items()
+        ],
+        "",
+        "Speed (median wall seconds, pop 50 x 500 iterations = 25,000 evaluations):",
+        "",
+        "| case | algorithm | ours s (in f) | mealpy s (in f) | speed-up | speed-up outside f "
+        "| ours median f | mealpy median f |",
+        "|---|---|---|---|---|---|---|---|",
+        *[
+            f"| {s['case']} | {s['algorithm']} | {s['ours_seconds']:.3f} "
+            f"({s['ours_fitness_seconds']:.3f}) | {s['mealpy_seconds']:.3f} "
+            f"({s['mealpy_fitness_seconds']:.3f}) | {s['speedup']:.1f}x | "
+            f"{s['overhead_speedup']:.0f}x | "
+            f"{s['ours_median_fitness']:.3g} | {s['mealpy_median_fitness']:.3g} |"
+            for s in payload["speed"]
+        ],
+        "",
+        f"Quality runs: {payload['quality_seconds']:.0f} s wall with {cfg['jobs']} processes.",
+    ]
+    (out / "summary.md").write_text("\n".join(md) + "\n")
+    (out / "optimizers.json").write_text(json.dumps(payload, indent=1))
+    print("\n".join(md))
+    print(f"wrote {out}/optimizers.json, summary.md, convergence.png")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--budget", type=int, default=POP * 500)
+    parser.add_argument("--dim", type=int, default=30)
+    parser.add_argument("--optuna-budget", type=int, default=2500)
+    parser.add_argument("--optuna-seeds", type=int, default=None, help="default: --seeds")
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--speed-reps", type=int, default=3)
+    parser.add_argument("--quick", action="store_true", help="2 seeds, 10-D, small budgets")
+    parser.add_argument("--out", type=Path, default=Path("experiments/results/optimizers"))
+    parser.add_argument(
+        "--replot", action="store_true", help="rewrite summary and plot from --out/optimizers.json"
+    )
+    args = parser.parse_args()
+    if args.replot:
+        write_outputs(json.loads((args.out / "optimizers.json").read_text()), args.out)
+        return
+    if args.quick:
+        args.seeds, args.budget, args.dim = 2, 2000, 10
+        args.optuna_budget, args.speed_reps = 200, 1
+    if args.budget % POP:
+        parser.error(f"--budget must be a multiple of the population size {POP}")
+    optuna_seeds = args.seeds if args.optuna_seeds is None else args.optuna_seeds
+    optuna_budget = min(args.optuna_budget, args.budget)
+
+    available = {}
+    for opt, (module, _) in OPTIMIZERS.items():
+        available[opt] = module is None or importlib.util.find_spec(module) is not None
+        if not available[opt]:
+            print(f"note: {opt} skipped ({module} is not installed; pip install -e '.[bench]')")
+    optimizers = [o for o in OPTIMIZERS if available[o]]
+    problems = [
+        Problem(fn, shifted, seed, args.dim)
+        for shifted in (False, True)
+        for fn in FUNCTIONS
+        for seed in range(args.seeds)
+    ]
+    tasks = [
+        (o, p, optuna_budget if o == "Optuna CmaEsSampler" else args.budget, (optuna_budget,))
+        for p in problems
+        for o in optimizers
+        if not (o == "Optuna CmaEsSampler" and p.seed >= optuna_seeds)
+    ]
+
+    from rich.progress import Progress
+
+    limit_threads()
+    t_start = time.perf_counter()
+    runs = []
+    with Progress() as progress, ProcessPoolExecutor(args.jobs, initializer=limit_threads) as pool:
+        bar = progress.add_task("quality runs", total=len(tasks))
+        futures = [pool.submit(run_one, *t) for t in tasks]
+        for fut in as_completed(futures):
+            runs.append(fut.result())
+            progress.advance(bar)
+    quality_seconds = time.perf_counter() - t_start
+    runs.sort(key=lambda r: (r["problem"], r["optimizer"], r["seed"]))
+
+    full = [r for r in runs if r["budget"] == args.budget]
+    summary = summarize(full)
+    small = [{**r, "final": at_evals(r, optuna_budget)} for r in runs if r["seed"] < optuna_seeds]
+    summary_small = summarize(small)
+    wil = wilcoxon_woa_pso(full)
+
+    speed_rows: list[dict] = []
+    if available["mealpy OriginalWOA"] and args.speed_reps > 0:
+        print("speed runs ...")
+        speed_rows = speed(args.speed_reps, args.dim)
+    else:
+        print("note: speed comparison skipped (mealpy is not installed)")
+
+    payload = {
+        "config": {
+            **{k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
+            "population_size": POP,
+            "optuna_budget_used": optuna_budget,
+            "optuna_seeds_used": optuna_seeds,
+            "shift": "o ~ U(-0.4 (upper-lower), 0.4 (upper-lower)) per dimension and seed",
+        },
+        "environment": {
+            "python": platform.python_version(),
+            **peer_versions(),
+            "machine": platform.machine(),
+            "cpu_count": os.cpu_count(),
+        },
+        "quality_seconds": quality_seconds,
+        "summary": summary,
+        "summary_at_optuna_budget": summary_small,
+        "wilcoxon_woa_vs_pso": wil,
+        "speed": speed_rows,
+        "runs": runs,
+    }
+    write_outputs(payload, args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+"""Gaussian-process baseline: scikit-learn GPR with an anisotropic kernel plus white noise.
+
+Kernel on standardized poses: ``s^2 k(z, z'; l_1..l_6) + WhiteKernel(noise)`` with ``k`` the
+squared-exponential (``"rbf"``) or Matérn (``"matern"``, smoothness ``nu``) kernel, one
+length scale per input; ``s^2`` in [1e-3, 1e6] (the near-affine drive errors push it high,
+with long length scales). Targets are standardized by the estimator (so ``normalize_y`` is off).
+``multi_output="shared"`` fits one GP to all six outputs with shared hyperparameters (the
+marginal likelihood summed over outputs, scikit-learn's multi-target GPR);
+``"per_output"`` fits six independent GPs with their own hyperparameters.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import partial
+
+import numpy as np
+from scipy.optimize import minimize
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, Matern, WhiteKernel
+
+from ppps_bench.models._checks import (
+    check_choice,
+    check_float,
+    check_int,
+    check_positive_range,
+    check_seed,
+)
+from ppps_bench.models.base import Compensator
+
+KERNELS = ("rbf", "matern")
+MULTI_OUTPUT = ("shared", "per_output")
+
+
+def lbfgs(
+    obj_func: Callable[[np.ndarray], tuple[float, np.ndarray]],
+    initial_theta: np.ndarray,
+    bounds: np.ndarray,
+    max_iter: int,
+) -> tuple[np.ndarray, float]:
+    """scikit-learn's default L-BFGS-B hyperparameter search, capped at ``max_iter`` steps."""
+    res = minimize(
+        obj_func,
+        initial_theta,
+        method="L-BFGS-B",
+        jac=True,
+        bounds=bounds,
+        options={"maxiter": max_iter},
+    )
+    return res.x, res.fun
+
+
+class GPCompensator(Compensator):
+    """Gaussian-process regression of the drive errors (module doc).
+
+    Args:
+        kernel: ``"rbf"`` or ``"matern"``.
+        nu: Matérn smoothness (0.5, 1.5, 2.5 or inf), ``kernel="matern"`` only.
+        multi_output: ``"shared"`` or ``"per_output"``.
+        length_scale_bounds: bounds of each length scale (standardized input units).
+        noise_level, noise_bounds: initial value and bounds of the white-noise variance
+            (standardized output units, where the total variance is 1).
+        n_restarts_optimizer: extra seeded restarts of the hyperparameter optimization.
+        max_opt_iter: L-BFGS-B iterations of each hyperparameter search (one evaluation costs
+            ~0.1-0.5 s at n = 500; noisy data needs ~100).
+        random_state: int seed of the restarts.
+
+    Fitted: ``gps_`` (list of one or six fitted ``GaussianProcessRegressor``).
+    """
+
+    def __init__(
+        self,
+        kernel: str = "rbf",
+        nu: float = 2.5,
+        multi_output: str = "shared",
+        length_scale_bounds: tuple[float, float] = (1e-2, 1e4),
+        noise_level: float = 1e-2,
+        noise_bounds: tuple[float, float] = (1e-12, 10.0),
+        n_restarts_optimizer: int = 0,
+        max_opt_iter: int = 100,
+        random_state: int = 0,
+    ) -> None:
+        self.kernel = kernel
+        self.nu = nu
+        self.multi_output = multi_output
+        self.length_scale_bounds = length_scale_bounds
+        self.noise_level = noise_level
+        self.noise_bounds = noise_bounds
+        self.n_restarts_optimizer = n_restarts_optimizer
+        self.max_opt_iter = max_opt_iter
+        self.random_state = random_state
+
+    def _validate_params(self) -> None:
+        check_choice("kernel", self.kernel, KERNELS)
+        check_float("nu", self.nu, 0.0, strict=True)
+        check_choice("multi_output", self.multi_output, MULTI_OUTPUT)
+        check_positive_range("length_scale_bounds", self.length_scale_bounds)
+        check_positive_range("noise_bounds", self.noise_bounds)
+        check_float("noise_level", self.noise_level, 0.0, strict=True)
+        check_int("n_restarts_optimizer", self.n_restarts_optimizer, 0)
+        check_int("max_opt_iter", self.max_opt_iter, 1)
+        check_seed("random_state", self.random_state)
+
+    def make_kernel(self, n_features: int = 6) -> Kernel:
+        """The unfitted kernel (module doc)."""
+        bounds = tuple(self.length_scale_bounds)
+        scales = np.ones(n_features)
+        if self.kernel == "rbf":
+            base: Kernel = RBF(scales, length_scale_bounds=bounds)
+        else:
+            base = Matern(scales, length_scale_bounds=bounds, nu=float(self.nu))
+        return ConstantKernel(1.0, (1e-3, 1e6)) * base + WhiteKernel(
+            self.noise_level, tuple(self.noise_bounds)
+        )
+
+    def _gpr(self) -> GaussianProcessRegressor:
+        return GaussianProcessRegressor(
+            self.make_kernel(),
+            optimizer=partial(lbfgs, max_iter=self.max_opt_iter),
+            normalize_y=False,
+            n_restarts_optimizer=self.n_restarts_optimizer,
+            random_state=self.random_state,
+        )
+
+    def _fit_standardized(self, Z: np.ndarray, U: np.ndarray) -> None:
+        if self.multi_output == "shared":
+            self.gps_ = [self._gpr().fit(Z, U)]
+        else:
+            self.gps_ = [self._gpr().fit(Z, U[:, j]) for j in range(U.shape[1])]
+
+    def _predict_standardized(self, Z: np.ndarray) -> np.ndarray:
+        if len(self.gps_) == 1:
+            return self.gps_[0].predict(Z)
+        return np.column_stack([gp.predict(Z) for gp in self.gps_])

@@ -1,0 +1,254 @@
+"""RBF networks whose centres and widths are searched by a population optimizer (paper §5.2).
+
+Search vector of one individual (standardized units), in this order:
+
+* centres ``c`` (K x 6), box = the range of the standardized training poses;
+* log widths ``ln sigma``, one (``width="global"``) or K (``"per_unit"``), box
+  ``[ln(r0 sigma0), ln(r1 sigma0)]`` with ``sigma0`` Haykin's width of the data diameter and
+  ``(r0, r1) = width_range``;
+* only with ``paper_literal=True``: output weights and biases (K+1) x 6, box
+  ``[-weight_bound, weight_bound]``.
+
+Dimension ``6K + (1 | K)`` (+ ``6(K+1)`` literal). Otherwise the weights of every candidate
+are the ridge least-squares solution (the paper's "allowing the network model to obtain
+optimal weights"). Fitness = MSE (Eq. 19) over all samples and the six standardized outputs,
+on the training split (``fitness="train"``) or, with weights solved on the rest, on an inner
+validation split (``"validation"``). The whole population is scored in one batched call
+(:func:`population_fitness`): design matrices (pop, n, K+1), batched ridge solves
+(pop, K+1, K+1), with BLAS limited to one thread while the search runs (these small batched
+products are several times slower with OpenBLAS threading). After the search the weights
+are solved once more on all training samples.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from ppps_bench.models._checks import (
+    check_choice,
+    check_float,
+    check_fraction,
+    check_int,
+    check_positive_range,
+    check_seed,
+)
+from ppps_bench.models._scaling import validation_split
+from ppps_bench.models.base import Compensator
+from ppps_bench.models.rbf import (
+    check_rbf_size,
+    diameter,
+    gaussian_design,
+    haykin_width,
+    rbf_predict,
+    ridge_weights,
+)
+from ppps_bench.optim import PSO, WOA, PopulationOptimizer
+
+WIDTH_MODES = ("global", "per_unit")
+FITNESS_MODES = ("train", "validation")
+
+
+@dataclass(frozen=True)
+class SearchLayout:
+    """How a search vector maps to ``(centers, sigma, weights)`` (see module doc)."""
+
+    n_centers: int
+    n_in: int
+    n_out: int
+    per_unit_width: bool
+    literal: bool
+
+    @property
+    def n_widths(self) -> int:
+        return self.n_centers if self.per_unit_width else 1
+
+    @property
+    def size(self) -> int:
+        k = self.n_centers
+        return k * self.n_in + self.n_widths + (self.n_out * (k + 1) if self.literal else 0)
+
+    def decode(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """``x`` (pop, size) -> centres (pop, K, d), sigma (pop, K | 1), weights or None."""
+        k, d = self.n_centers, self.n_in
+        pop = x.shape[0]
+        c_end = k * d
+        w_end = c_end + self.n_widths
+        centers = x[:, :c_end].reshape(pop, k, d)
+        sigma = np.exp(x[:, c_end:w_end])
+        weights = x[:, w_end:].reshape(pop, k + 1, self.n_out) if self.literal else None
+        return centers, sigma, weights
+
+    def bounds(
+        self, Z: np.ndarray, width_range: tuple[float, float], weight_bound: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper corners of the search box for standardized training poses ``Z``."""
+        sigma0 = haykin_width(diameter(Z), self.n_centers)
+        lw = np.log(np.asarray(width_range, dtype=float) * sigma0)
+        parts_lo = [np.tile(Z.min(0), self.n_centers), np.full(self.n_widths, lw[0])]
+        parts_hi = [np.tile(Z.max(0), self.n_centers), np.full(self.n_widths, lw[1])]
+        if self.literal:
+            nw = self.n_out * (self.n_centers + 1)
+            parts_lo.append(np.full(nw, -weight_bound))
+            parts_hi.append(np.full(nw, weight_bound))
+        return np.concatenate(parts_lo), np.concatenate(parts_hi)
+
+
+def population_fitness(
+    positions: np.ndarray,
+    layout: SearchLayout,
+    Z_fit: np.ndarray,
+    U_fit: np.ndarray,
+    ridge: float,
+    Z_eval: np.ndarray | None = None,
+    U_eval: np.ndarray | None = None,
+) -> np.ndarray:
+    """MSE (Eq. 19) of every network of the population, (pop,), in one batched computation.
+
+    Weights are solved by ridge least squares on ``(Z_fit, U_fit)`` (unless the layout is
+    literal); the MSE is taken on ``(Z_eval, U_eval)``, default the fitting samples.
+    """
+    centers, sigma, weights = layout.decode(positions)
+    Phi_fit = gaussian_design(Z_fit, centers, sigma)
+    if weights is None:
+        weights = ridge_weights(Phi_fit, U_fit, ridge)
+    if Z_eval is None or U_eval is None:
+        Phi_eval, U_eval = Phi_fit, U_fit
+    else:
+        Phi_eval = gaussian_design(Z_eval, centers, sigma)
+    resid = Phi_eval @ weights - U_eval
+    return (resid * resid).mean(axis=(-2, -1))
+
+
+class MetaheuristicRBF(Compensator):
+    """RBF network with centres and widths optimized by ``optimizer`` (module doc).
+
+    Args:
+        n_centers: hidden units K.
+        width: ``"global"`` (one sigma) or ``"per_unit"`` (one per unit).
+        fitness: ``"train"`` (MSE on the training split, the paper) or ``"validation"``.
+        validation_fraction: share of the training samples held out for ``"validation"``.
+        paper_literal: also search the output weights instead of solving for them.
+        population_size, max_iter, tol: optimizer settings (paper: 50, 500, 1e-5); ``tol``
+            applies to the MSE in standardized units; ``None`` runs all iterations.
+        ridge: relative ridge of the weight solve (see :mod:`.rbf`).
+        width_range: sigma box as multiples of Haykin's width of the data diameter.
+        weight_bound: weight box half-width (standardized outputs), ``paper_literal`` only.
+        optimizer_options: extra keyword arguments of the optimizer (e.g. PSO ``w``).
+        random_state: int seed of the optimizer and of the validation split.
+
+    Fitted: ``centers_``, ``sigma_``, ``weights_`` as in :class:`~.rbf.RBFNetwork`;
+    ``convergence_`` (best fitness after each iteration, paper Fig. 11), ``best_fitness_``,
+    ``n_evals_``, ``n_iter_``, ``stopped_reason_``.
+    """
+
+    optimizer_class: ClassVar[type[PopulationOptimizer]]
+
+    def __init__(
+        self,
+        n_centers: int = 20,
+        width: str = "per_unit",
+        fitness: str = "train",
+        validation_fraction: float = 0.2,
+        paper_literal: bool = False,
+        population_size: int = 50,
+        max_iter: int = 500,
+        tol: float | None = 1e-5,
+        ridge: float = 1e-8,
+        width_range: tuple[float, float] = (0.1, 10.0),
+        weight_bound: float = 10.0,
+        optimizer_options: Mapping[str, Any] | None = None,
+        random_state: int = 0,
+    ) -> None:
+        self.n_centers = n_centers
+        self.width = width
+        self.fitness = fitness
+        self.validation_fraction = validation_fraction
+        self.paper_literal = paper_literal
+        self.population_size = population_size
+        self.max_iter = max_iter
+        self.tol = tol
+        self.ridge = ridge
+        self.width_range = width_range
+        self.weight_bound = weight_bound
+        self.optimizer_options = optimizer_options
+        self.random_state = random_state
+
+    def _validate_params(self) -> None:
+        check_choice("width", self.width, WIDTH_MODES)
+        check_choice("fitness", self.fitness, FITNESS_MODES)
+        check_fraction("validation_fraction", self.validation_fraction)
+        if not isinstance(self.paper_literal, bool | np.bool_):
+            raise ValueError(f"paper_literal must be a bool, got {self.paper_literal!r}")
+        if self.paper_literal and self.fitness == "validation":
+            raise ValueError(
+                "fitness='validation' needs least-squares weights: it cannot be combined with "
+                "paper_literal=True"
+            )
+        check_int("population_size", self.population_size, 1)
+        check_int("max_iter", self.max_iter, 1)
+        if self.tol is not None:
+            check_float("tol", self.tol, 0.0)
+        check_float("ridge", self.ridge, 0.0, strict=True)
+        check_positive_range("width_range", self.width_range)
+        check_float("weight_bound", self.weight_bound, 0.0, strict=True)
+        if self.optimizer_options is not None and not isinstance(self.optimizer_options, Mapping):
+            raise ValueError(f"optimizer_options must be a dict, got {self.optimizer_options!r}")
+        check_seed("random_state", self.random_state)
+
+    def make_optimizer(self) -> PopulationOptimizer:
+        """The configured optimizer instance (seeded with ``random_state``)."""
+        options = dict(self.optimizer_options or {})
+        return self.optimizer_class(
+            self.population_size, self.max_iter, tol=self.tol, seed=self.random_state, **options
+        )
+
+    def _fit_standardized(self, Z: np.ndarray, U: np.ndarray) -> None:
+        k = check_rbf_size(self.n_centers, Z.shape[0])
+        layout = SearchLayout(
+            k, Z.shape[1], U.shape[1], self.width == "per_unit", self.paper_literal
+        )
+        if self.fitness == "validation":
+            fit_idx, val_idx = validation_split(
+                Z.shape[0], self.validation_fraction, self.random_state
+            )
+            check_rbf_size(k, fit_idx.size)
+            data = (Z[fit_idx], U[fit_idx], self.ridge, Z[val_idx], U[val_idx])
+        else:
+            data = (Z, U, self.ridge)
+        lower, upper = layout.bounds(Z, tuple(self.width_range), self.weight_bound)
+        with threadpool_limits(1, user_api="blas"):  # tiny batched BLAS calls: 1 thread is faster
+            res = self.make_optimizer().minimize(  # it reports progress per iteration
+                lambda x: population_fitness(x, layout, *data), lower, upper
+            )
+        centers, sigma, weights = layout.decode(res.best_x[None])
+        self.centers_ = centers[0]
+        self.sigma_ = np.broadcast_to(sigma[0], (k,)).copy()
+        if weights is None:
+            weights = ridge_weights(gaussian_design(Z, self.centers_, self.sigma_), U, self.ridge)
+        self.weights_ = weights.reshape(k + 1, U.shape[1])
+        self.search_dim_ = layout.size
+        self.convergence_ = res.history
+        self.best_fitness_ = res.best_f
+        self.n_evals_ = res.n_evals
+        self.n_iter_ = res.n_iter
+        self.stopped_reason_ = res.stopped_reason
+
+    def _predict_standardized(self, Z: np.ndarray) -> np.ndarray:
+        return rbf_predict(Z, self.centers_, self.sigma_, self.weights_)
+
+
+class PSORBF(MetaheuristicRBF):
+    """PSO-RBF: centres and widths searched by :class:`ppps_bench.optim.PSO` (paper §6)."""
+
+    optimizer_class = PSO
+
+
+class WOARBF(MetaheuristicRBF):
+    """WOA-RBF, the paper's model: centres and widths searched by :class:`ppps_bench.optim.WOA`."""
+
+    optimizer_class = WOA

@@ -1,0 +1,209 @@
+"""Multilayer-perceptron baseline (torch, float64, CPU, seeded, deterministic).
+
+``u = W_L act(... act(W_1 z + b_1) ...) + b_L`` on standardized poses ``z`` and drive errors
+``u``; loss = MSE; Adam. Early stopping on a seeded validation split restores the weights
+of the best validation epoch. Initialization (PyTorch's default uniform rule), minibatch
+order and the split all come from ``random_state`` through a ``torch.Generator`` or a
+``numpy.random.Generator``; the global RNGs are never touched. Training runs on one torch
+thread (set and restored around ``fit``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any
+
+import numpy as np
+import torch
+
+from ppps_bench.models._checks import (
+    check_choice,
+    check_float,
+    check_fraction,
+    check_int,
+    check_seed,
+)
+from ppps_bench.models._scaling import validation_split
+from ppps_bench.models.base import Compensator
+from ppps_bench.models.persistence import load_torch_state, torch_state_bytes
+from ppps_bench.progress import report
+
+ACTIVATIONS: dict[str, type[torch.nn.Module]] = {
+    "tanh": torch.nn.Tanh,
+    "relu": torch.nn.ReLU,
+    "gelu": torch.nn.GELU,
+    "silu": torch.nn.SiLU,
+}
+
+
+def build_mlp(n_in: int, hidden: Sequence[int], n_out: int, activation: str) -> torch.nn.Sequential:
+    """``Linear -> act -> ... -> Linear`` in float64 (weights not yet initialized)."""
+    layers: list[torch.nn.Module] = []
+    width = n_in
+    for h in hidden:
+        layers += [torch.nn.Linear(width, h, dtype=torch.float64), ACTIVATIONS[activation]()]
+        width = h
+    layers.append(torch.nn.Linear(width, n_out, dtype=torch.float64))
+    return torch.nn.Sequential(*layers)
+
+
+def init_uniform(module: torch.nn.Module, generator: torch.Generator) -> None:
+    """PyTorch's default Linear init, ``U(-1/sqrt(fan_in), 1/sqrt(fan_in))``, from ``generator``."""
+    with torch.no_grad():
+        for layer in module.modules():
+            if isinstance(layer, torch.nn.Linear):
+                bound = 1.0 / math.sqrt(layer.in_features)
+                layer.weight.uniform_(-bound, bound, generator=generator)
+                layer.bias.uniform_(-bound, bound, generator=generator)
+
+
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Run the block with ``torch.set_num_threads(n)``, restoring the previous count after.
+
+    A small network on a few hundred samples trains several times faster on one thread.
+    """
+    previous = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
+class MLPCompensator(Compensator):
+    """scikit-learn-style MLP regressor for the drive errors.
+
+    Args:
+        hidden_layers: widths of the hidden layers (list or tuple of ints).
+        activation: one of ``tanh``, ``relu``, ``gelu``, ``silu``.
+        learning_rate, weight_decay: Adam settings.
+        max_epochs: passes over the training split.
+        batch_size: minibatch size, or ``None`` for full-batch training.
+        early_stopping: hold out ``validation_fraction`` and stop after ``patience`` epochs
+            without a validation improvement; the best epoch's weights are kept. Without it,
+            the last epoch's weights are kept and every sample trains.
+        random_state: int seed.
+
+    Fitted: ``loss_curve_`` (training MSE per epoch, standardized), ``validation_curve_``,
+    ``best_epoch_``, ``n_epochs_``, and the network ``module_`` (saved as a state dict).
+    """
+
+    def __init__(
+        self,
+        hidden_layers: Sequence[int] = (64, 64),
+        activation: str = "tanh",
+        learning_rate: float = 3e-3,
+        weight_decay: float = 0.0,
+        max_epochs: int = 2000,
+        batch_size: int | None = None,
+        early_stopping: bool = True,
+        validation_fraction: float = 0.1,
+        patience: int = 200,
+        random_state: int = 0,
+    ) -> None:
+        self.hidden_layers = hidden_layers
+        self.activation = activation
+        self.learning_rate = learning_rate
+        self.weight_decay = weight_decay
+        self.max_epochs = max_epochs
+        self.batch_size = batch_size
+        self.early_stopping = early_stopping
+        self.validation_fraction = validation_fraction
+        self.patience = patience
+        self.random_state = random_state
+
+    def _hidden(self) -> list[int]:
+        try:
+            layers = list(self.hidden_layers)
+        except TypeError:
+            raise ValueError(
+                f"hidden_layers must be a list of ints, got {self.hidden_layers!r}"
+            ) from None
+        return [check_int("hidden_layers", h, 1) for h in layers]
+
+    def _validate_params(self) -> None:
+        self._hidden()
+        check_choice("activation", self.activation, ACTIVATIONS)
+        check_float("learning_rate", self.learning_rate, 0.0, strict=True)
+        check_float("weight_decay", self.weight_decay, 0.0)
+        check_int("max_epochs", self.max_epochs, 1)
+        if self.batch_size is not None:
+            check_int("batch_size", self.batch_size, 1)
+        if not isinstance(self.early_stopping, bool | np.bool_):
+            raise ValueError(f"early_stopping must be a bool, got {self.early_stopping!r}")
+        check_fraction("validation_fraction", self.validation_fraction)
+        check_int("patience", self.patience, 1)
+        check_seed("random_state", self.random_state)
+
+    def _fit_standardized(self, Z: np.ndarray, U: np.ndarray) -> None:
+        with torch_threads(1):
+            self._train(Z, U)
+
+    def _train(self, Z: np.ndarray, U: np.ndarray) -> None:
+        n = Z.shape[0]
+        if self.early_stopping:
+            tr, va = validation_split(n, self.validation_fraction, self.random_state)
+        else:
+            tr, va = np.arange(n), np.arange(0)
+        Zt, Ut = torch.from_numpy(Z[tr]), torch.from_numpy(U[tr])
+        Zv, Uv = torch.from_numpy(Z[va]), torch.from_numpy(U[va])
+        gen = torch.Generator().manual_seed(self.random_state)
+        module = build_mlp(Z.shape[1], self._hidden(), U.shape[1], self.activation)
+        init_uniform(module, gen)
+        opt = torch.optim.Adam(
+            module.parameters(), lr=self.learning_rate, weight_decay=self.weight_decay
+        )
+        batch = len(tr) if self.batch_size is None else min(self.batch_size, len(tr))
+        best, best_state, best_epoch, losses, vals = math.inf, None, 0, [], []
+        for epoch in range(self.max_epochs):
+            order = torch.randperm(len(tr), generator=gen) if batch < len(tr) else None
+            total = 0.0
+            for start in range(0, len(tr), batch):
+                idx = slice(None) if order is None else order[start : start + batch]
+                opt.zero_grad()
+                loss = torch.mean((module(Zt[idx]) - Ut[idx]) ** 2)
+                loss.backward()
+                opt.step()
+                total += loss.item() * len(Zt[idx])
+            losses.append(total / len(tr))
+            report(epoch + 1, self.max_epochs, losses[-1])
+            if not self.early_stopping:
+                continue
+            with torch.no_grad():
+                v = torch.mean((module(Zv) - Uv) ** 2).item()
+            vals.append(v)
+            if v < best:
+                best, best_epoch = v, epoch
+                best_state = {k: t.clone() for k, t in module.state_dict().items()}
+            elif epoch - best_epoch >= self.patience:
+                break
+        if best_state is not None:
+            module.load_state_dict(best_state)
+        self.module_ = module.eval()
+        self.loss_curve_ = np.asarray(losses)
+        self.validation_curve_ = np.asarray(vals)
+        self.best_epoch_ = best_epoch if self.early_stopping else len(losses) - 1
+        self.n_epochs_ = len(losses)
+
+    def _predict_standardized(self, Z: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return self.module_(torch.from_numpy(Z)).numpy()
+
+    def _get_state(self) -> dict[str, Any]:
+        state = {k: v for k, v in vars(self).items() if k.endswith("_") and k != "module_"}
+        if hasattr(self, "module_"):
+            state["module_state_dict"] = torch_state_bytes(self.module_)
+        return state
+
+    def _set_state(self, state: dict[str, Any]) -> None:
+        state = dict(state)
+        data = state.pop("module_state_dict", None)
+        for key, value in state.items():
+            setattr(self, key, value)
+        if data is not None:
+            module = build_mlp(self.n_features_in_, self._hidden(), 6, self.activation)
+            load_torch_state(module, data)
+            self.module_ = module.eval()

@@ -1,0 +1,312 @@
+"""Population optimizer with ask/tell, serializable state and the shared bookkeeping.
+
+Iteration ``t`` (0-based) evaluates the population ``X_t`` once, updates the leader (best point
+seen so far, no greedy selection of individuals), records ``history[t] = f*`` and then moves the
+population with the algorithm's rule to ``X_{t+1}``. The random numbers of generation ``g`` come
+from ``numpy.random.default_rng(SeedSequence(entropy, spawn_key=(g,)))``, so the state is fully
+described by plain arrays and integers (:class:`OptimizerState`) and any process can rebuild it.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Self
+
+import numpy as np
+
+from ppps_bench import progress
+from ppps_bench.optim._validation import (
+    check_bounds,
+    check_choice,
+    check_float,
+    check_int,
+    check_seed,
+)
+
+STOP_REASONS = ("tol", "stall", "max_iter")
+NAN_POLICIES = ("raise", "inf")
+
+
+def generation_rng(entropy: int, generation: int) -> np.random.Generator:
+    """Independent generator of generation ``generation`` for the run seeded with ``entropy``."""
+    return np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(generation,)))
+
+
+@dataclass(frozen=True)
+class OptimizeResult:
+    """Outcome of :meth:`PopulationOptimizer.minimize`.
+
+    ``history[t]`` is the best fitness after iteration ``t``; ``n_evals = n_iter * pop``.
+    """
+
+    best_x: np.ndarray
+    best_f: float
+    history: np.ndarray
+    n_evals: int
+    n_iter: int
+    stopped_reason: str | None
+
+
+@dataclass
+class OptimizerState:
+    """Everything needed to continue a run; :meth:`to_dict` is JSON-serializable."""
+
+    algorithm: str
+    entropy: int
+    generation: int
+    lower: np.ndarray
+    upper: np.ndarray
+    positions: np.ndarray
+    best_x: np.ndarray | None = None
+    best_f: float = math.inf
+    history: list[float] = field(default_factory=list)
+    n_evals: int = 0
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict of lists, floats, ints and strings (non-finite floats as strings)."""
+        return {
+            "algorithm": self.algorithm,
+            "entropy": str(self.entropy),
+            "generation": self.generation,
+            "lower": self.lower.tolist(),
+            "upper": self.upper.tolist(),
+            "positions": self.positions.tolist(),
+            "best_x": None if self.best_x is None else self.best_x.tolist(),
+            "best_f": _encode_float(self.best_f),
+            "history": [_encode_float(v) for v in self.history],
+            "n_evals": self.n_evals,
+            "extra": {k: _encode_array(v) for k, v in self.extra.items()},
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> OptimizerState:
+        """Inverse of :meth:`to_dict` (exact: floats round-trip through ``repr``)."""
+        return cls(
+            algorithm=data["algorithm"],
+            entropy=int(data["entropy"]),
+            generation=int(data["generation"]),
+            lower=np.asarray(data["lower"], dtype=float),
+            upper=np.asarray(data["upper"], dtype=float),
+            positions=np.asarray(data["positions"], dtype=float),
+            best_x=None if data["best_x"] is None else np.asarray(data["best_x"], dtype=float),
+            best_f=float(data["best_f"]),
+            history=[float(v) for v in data["history"]],
+            n_evals=int(data["n_evals"]),
+            extra={k: _decode_array(v) for k, v in data["extra"].items()},
+        )
+
+    def copy(self) -> OptimizerState:
+        """Deep copy."""
+        return OptimizerState.from_dict(self.to_dict())
+
+
+def _encode_float(v: float) -> float | str:
+    return v if math.isfinite(v) else str(v)
+
+
+def _encode_array(a: np.ndarray) -> list[Any]:
+    return [_encode_array(r) for r in a] if a.ndim > 1 else [_encode_float(float(v)) for v in a]
+
+
+def _decode_array(data: list[Any]) -> np.ndarray:
+    return np.asarray(data, dtype=float)
+
+
+class PopulationOptimizer(ABC):
+    """Base of :class:`~ppps_bench.optim.WOA` and :class:`~ppps_bench.optim.PSO`.
+
+    Args:
+        population_size: individuals per iteration, >= 1.
+        max_iter: iterations (population evaluations), >= 1; also sets the schedules.
+        tol: stop once the best fitness is <= ``tol`` (the paper's convergence threshold 1e-5);
+            ``None`` disables it.
+        stall_iter: stop once the best fitness improved by <= ``stall_tol`` over the last
+            ``stall_iter`` iterations (window, not consecutive steps); ``None`` disables it.
+        stall_tol: absolute improvement threshold of the stall test, >= 0.
+        nan_policy: ``"raise"`` (a NaN fitness raises ``ValueError``) or ``"inf"`` (treated as
+            +inf, i.e. never becomes the leader).
+        seed: int >= 0, ``numpy.random.Generator`` (one integer is drawn from it) or None.
+
+    Stopping is checked in the order tol, stall, max_iter. ask/tell does not enforce it: read
+    :attr:`stopped_reason`; schedules stay at their final value beyond ``max_iter``.
+    """
+
+    algorithm: str = ""
+
+    def __init__(
+        self,
+        population_size: int = 50,
+        max_iter: int = 500,
+        *,
+        tol: float | None = None,
+        stall_iter: int | None = None,
+        stall_tol: float = 0.0,
+        nan_policy: str = "raise",
+        seed: int | np.random.Generator | None = None,
+    ) -> None:
+        self.population_size = population_size
+        self.max_iter = max_iter
+        self.tol = tol
+        self.stall_iter = stall_iter
+        self.stall_tol = stall_tol
+        self.nan_policy = nan_policy
+        self.seed = seed
+        self._state: OptimizerState | None = None
+
+    # ----- algorithm hooks -------------------------------------------------------------------
+    @abstractmethod
+    def _validate_algorithm_params(self) -> None:
+        """Raise ``ValueError`` for a bad algorithm-specific constructor argument."""
+
+    def _init_extra(self, state: OptimizerState) -> dict[str, np.ndarray]:
+        """Algorithm arrays (velocities, personal bests) for a fresh ``state``."""
+        return {}
+
+    def _observe(self, state: OptimizerState, fitness: np.ndarray) -> None:
+        """Update algorithm arrays with the fitness of ``state.positions`` (default: none)."""
+        return None
+
+    @abstractmethod
+    def _move(self, state: OptimizerState, t: int, rng: np.random.Generator) -> np.ndarray:
+        """New positions after iteration ``t`` (may update ``state.extra`` in place)."""
+
+    # ----- public API ------------------------------------------------------------------------
+    def validate_params(self) -> None:
+        """Check every constructor argument; raises ``ValueError`` naming the bad one."""
+        check_int("population_size", self.population_size, 1)
+        check_int("max_iter", self.max_iter, 1)
+        if self.tol is not None:
+            check_float("tol", self.tol)
+        if self.stall_iter is not None:
+            check_int("stall_iter", self.stall_iter, 1)
+        check_float("stall_tol", self.stall_tol, 0.0)
+        check_choice("nan_policy", self.nan_policy, NAN_POLICIES)
+        if not (self.seed is None or isinstance(self.seed, np.random.Generator)):
+            check_int("seed", self.seed, 0)
+        self._validate_algorithm_params()
+
+    def start(self, lower: np.ndarray, upper: np.ndarray) -> Self:
+        """Validate, then draw the initial population ``X_0 ~ U(lower, upper)``."""
+        self.validate_params()
+        lo, hi = check_bounds(lower, upper)
+        entropy = check_seed(self.seed)
+        rng = generation_rng(entropy, 0)
+        positions = lo + rng.random((self.population_size, lo.size)) * (hi - lo)
+        state = OptimizerState(self.algorithm, entropy, 0, lo, hi, positions)
+        state.extra = self._init_extra(state)
+        self._state = state
+        return self
+
+    def ask(self) -> np.ndarray:
+        """Positions to evaluate next, shape (population_size, dim) (a copy)."""
+        return self._require_state().positions.copy()
+
+    def tell(self, fitness: np.ndarray) -> None:
+        """Report the fitness of the last :meth:`ask`, shape (population_size,)."""
+        state = self._require_state()
+        f = self._check_fitness(fitness)
+        i = int(np.argmin(f))
+        if state.best_x is None or f[i] < state.best_f:
+            state.best_f = float(f[i])
+            state.best_x = state.positions[i].copy()
+        self._observe(state, f)
+        state.history.append(state.best_f)
+        state.n_evals += f.size
+        t = state.generation
+        state.positions = self._move(state, t, generation_rng(state.entropy, t + 1))
+        state.generation = t + 1
+
+    @property
+    def stopped_reason(self) -> str | None:
+        """``"tol"``, ``"stall"``, ``"max_iter"`` or None while the run should go on."""
+        state = self._require_state()
+        h = state.history
+        if not h:
+            return None
+        if self.tol is not None and h[-1] <= self.tol:
+            return "tol"
+        if (
+            self.stall_iter is not None
+            and len(h) > self.stall_iter
+            and h[-1 - self.stall_iter] - h[-1] <= self.stall_tol
+        ):
+            return "stall"
+        if state.generation >= self.max_iter:
+            return "max_iter"
+        return None
+
+    def result(self) -> OptimizeResult:
+        """Best point, best fitness and history so far."""
+        state = self._require_state()
+        if state.best_x is None:
+            raise RuntimeError("no fitness has been told yet")
+        return OptimizeResult(
+            best_x=state.best_x.copy(),
+            best_f=state.best_f,
+            history=np.asarray(state.history, dtype=float),
+            n_evals=state.n_evals,
+            n_iter=state.generation,
+            stopped_reason=self.stopped_reason,
+        )
+
+    def minimize(
+        self, f: Callable[[np.ndarray], np.ndarray], lower: np.ndarray, upper: np.ndarray
+    ) -> OptimizeResult:
+        """Minimize ``f`` on the box; ``f``: (pop, dim) -> (pop,), called once per iteration."""
+        if not callable(f):
+            raise ValueError(f"f must be callable (pop, dim) -> (pop,), got {type(f).__name__}")
+        self.start(lower, upper)
+        while self.stopped_reason is None:
+            self.tell(f(self.ask()))
+            state = self._require_state()
+            progress.report(state.generation, self.max_iter, state.best_f)
+        return self.result()
+
+    def get_state(self) -> OptimizerState:
+        """Copy of the current state."""
+        return self._require_state().copy()
+
+    def set_state(self, state: OptimizerState) -> Self:
+        """Continue from ``state`` (e.g. ``OptimizerState.from_dict`` of a stored dict)."""
+        self.validate_params()
+        if state.algorithm != self.algorithm:
+            raise ValueError(f"state is for {state.algorithm!r}, not {self.algorithm!r}")
+        check_bounds(state.lower, state.upper)
+        expected = (self.population_size, state.lower.size)
+        if state.positions.shape != expected:
+            raise ValueError(
+                f"state.positions must have shape {expected} (population_size, dim), "
+                f"got {state.positions.shape}"
+            )
+        self._state = state.copy()
+        return self
+
+    # ----- helpers ---------------------------------------------------------------------------
+    def _require_state(self) -> OptimizerState:
+        if self._state is None:
+            raise RuntimeError("call start(lower, upper) or set_state(state) first")
+        return self._state
+
+    def _check_fitness(self, fitness: object) -> np.ndarray:
+        try:
+            f = np.asarray(fitness, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"fitness must be real numbers, got {type(fitness).__name__}") from exc
+        if f.shape != (self.population_size,):
+            raise ValueError(
+                f"fitness must have shape ({self.population_size},) (one value per individual), "
+                f"got {f.shape}"
+            )
+        nan = np.isnan(f)
+        if nan.any():
+            if self.nan_policy == "raise":
+                raise ValueError(
+                    f"fitness contains NaN at indices {np.flatnonzero(nan).tolist()}; "
+                    "use nan_policy='inf' to treat NaN as +inf"
+                )
+            f = np.where(nan, np.inf, f)
+        return f

@@ -1,0 +1,340 @@
+"""WOASampler / PSOSampler driven through Optuna's APIs, checked against the direct optimizers."""
+
+from __future__ import annotations
+
+import inspect
+import math
+
+import numpy as np
+import optuna
+import pytest
+from hydra.utils import instantiate
+from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
+from optuna.trial import TrialState
+
+from ppps_bench.optim import PSO, WOA, PSOSampler, WOASampler
+
+optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+PAIRS = [(WOASampler, WOA), (PSOSampler, PSO)]
+POP, GENS = 6, 5
+LO, HI = np.array([-5.0, -3.0]), np.array([5.0, 4.0])
+SPACE = {
+    "x0": FloatDistribution(LO[0], HI[0]),
+    "x1": FloatDistribution(LO[1], HI[1]),
+}
+
+
+def sphere(X):
+    return np.sum((X - 1.0) ** 2, axis=1)
+
+
+def params_of(trial):
+    return np.array(
+        [[trial.suggest_float("x0", LO[0], HI[0]), trial.suggest_float("x1", LO[1], HI[1])]]
+    )
+
+
+def objective(trial):
+    return float(sphere(params_of(trial))[0])
+
+
+def members(study, sampler_cls):
+    key = sampler_cls.__name__
+    return [t for t in study.trials if f"{key}:generation" in t.system_attrs]
+
+
+def best_per_generation(study, sampler_cls):
+    key = sampler_cls.__name__
+    gens = {}
+    for t in members(study, sampler_cls):
+        v = t.value if t.state == TrialState.COMPLETE else math.inf
+        gens.setdefault(t.system_attrs[f"{key}:generation"], []).append(v)
+    full = [min(v) for g, v in sorted(gens.items()) if len(v) == POP]
+    return np.minimum.accumulate(full)
+
+
+def direct_history(opt_cls, f=sphere, gens=GENS, seed=0):
+    return opt_cls(POP, gens, seed=seed, nan_policy="inf").minimize(f, LO, HI).history
+
+
+@pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
+def test_study_optimize_matches_direct_optimizer(sampler_cls, opt_cls):
+    study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=0, search_space=SPACE))
+    study.optimize(objective, n_trials=POP * GENS)
+    np.testing.assert_array_equal(best_per_generation(study, sampler_cls), direct_history(opt_cls))
+    assert study.best_value == direct_history(opt_cls)[-1]
+    # trial k evaluates individual k % POP of generation k // POP
+    key = sampler_cls.__name__
+    assert [t.system_attrs[f"{key}:generation"] for t in study.trials] == [
+        k // POP for k in range(POP * GENS)
+    ]
+    assert [t.system_attrs[f"{key}:index"] for t in study.trials] == [
+        k % POP for k in range(POP * GENS)
+    ]
+
+
+@pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
+def test_batched_ask_tell_matches_direct_optimizer(sampler_cls, opt_cls):
+    study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=0, search_space=SPACE))
+    opt = opt_cls(POP, GENS, seed=0).start(LO, HI)
+    for _ in range(GENS):
+        trials = [study.ask(SPACE) for _ in range(POP)]
+        X = np.array([[t.params["x0"], t.params["x1"]] for t in trials])
+        np.testing.assert_array_equal(X, opt.ask())
+        y = sphere(X)
+        for t, v in zip(trials, y, strict=True):
+            study.tell(t, float(v))
+        opt.tell(y)
+
+
+def test_extra_trial_while_generation_is_pending_is_independent():
+    study = optuna.create_study(sampler=WOASampler(POP, GENS, seed=0, search_space=SPACE))
+    trials = [study.ask(SPACE) for _ in range(POP + 1)]
+    key = "WOASampler:generation"
+    assert [key in study.trials[t.number].system_attrs for t in trials] == [True] * POP + [False]
+    for t in trials:
+        study.tell(t, objective(t))
+    nxt = study.ask(SPACE)
+    assert study.trials[nxt.number].system_attrs[key] == 1
+
+
+@pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
+def test_n_jobs_2_generations_match_direct_optimizer(sampler_cls, opt_cls):
+    study = optuna.create_study(sampler=sampler_cls(POP, 8, seed=0, search_space=SPACE))
+    study.optimize(objective, n_trials=POP * 8 + 4, n_jobs=2)
+    key = sampler_cls.__name__
+    owners = [
+        (t.system_attrs[f"{key}:generation"], t.system_attrs[f"{key}:index"])
+        for t in members(study, sampler_cls)
+    ]
+    assert len(owners) == len(set(owners))
+    got = best_per_generation(study, sampler_cls)
+    assert len(got) >= 6
+    np.testing.assert_array_equal(got, direct_history(opt_cls, gens=8)[: len(got)])
+
+
+@pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
+def test_failed_and_pruned_trials_count_as_inf(sampler_cls, opt_cls):
+    def f_inf(X):
+        y = sphere(X)
+        return np.where((X[:, 0] > 2.0) | (X[:, 1] > 1.0), np.inf, y)
+
+    def obj(trial):
+        x = params_of(trial)
+        if x[0, 0] > 2.0:
+            raise optuna.TrialPruned
+        if x[0, 1] > 1.0:
+            return float("nan")  # Optuna marks it FAIL
+        return float(sphere(x)[0])
+
+    study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=1, search_space=SPACE))
+    study.optimize(obj, n_trials=POP * GENS)
+    states = {t.state for t in study.trials}
+    assert {TrialState.PRUNED, TrialState.FAIL, TrialState.COMPLETE} <= states
+    np.testing.assert_array_equal(
+        best_per_generation(study, sampler_cls), direct_history(opt_cls, f_inf, seed=1)
+    )
+
+
+@pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
+def test_sqlite_resume_with_new_sampler_continues_generations(tmp_path, sampler_cls, opt_cls):
+    url, gens = f"sqlite:///{tmp_path / 'study.db'}", 3
+    first = optuna.create_study(
+        study_name="s", storage=url, sampler=sampler_cls(POP, gens, seed=0, search_space=SPACE)
+    )
+    first.optimize(objective, n_trials=POP + 3)  # stop in the middle of generation 1
+    del first
+    resumed = optuna.load_study(
+        study_name="s", storage=url, sampler=sampler_cls(POP, gens, seed=99, search_space=SPACE)
+    )
+    resumed.optimize(objective, n_trials=POP * gens - (POP + 3))
+    key = sampler_cls.__name__
+    assert [t.system_attrs[f"{key}:generation"] for t in resumed.trials] == [
+        k // POP for k in range(POP * gens)
+    ]
+    np.testing.assert_array_equal(
+        best_per_generation(resumed, sampler_cls), direct_history(opt_cls, gens=gens)
+    )
+
+
+def test_log_and_int_parameters():
+    space = {
+        "lr": FloatDistribution(1e-4, 1.0, log=True),
+        "n": IntDistribution(1, 64, log=True),
+        "k": IntDistribution(0, 10, step=2),
+        "q": FloatDistribution(0.0, 1.0, step=0.25),
+    }
+    study = optuna.create_study(sampler=WOASampler(8, 3, seed=2, search_space=space))
+
+    def obj(trial):
+        lr = trial.suggest_float("lr", 1e-4, 1.0, log=True)
+        n = trial.suggest_int("n", 1, 64, log=True)
+        k = trial.suggest_int("k", 0, 10, step=2)
+        q = trial.suggest_float("q", 0.0, 1.0, step=0.25)
+        return (math.log10(lr) + 2) ** 2 + (n - 8) ** 2 + k + q
+
+    study.optimize(obj, n_trials=8)
+    lo = np.array([math.log(1e-4), math.log(0.5), -1.0, -0.125])
+    hi = np.array([math.log(1.0), math.log(64.5), 11.0, 1.125])
+    X = WOA(8, 3, seed=2).start(lo, hi).ask()  # generation 0 in the internal box
+    for t, x in zip(study.trials, X, strict=True):
+        assert t.params["lr"] == pytest.approx(math.exp(x[0]), rel=1e-12)
+        assert t.params["n"] == min(max(round(math.exp(x[1])), 1), 64)
+        assert t.params["k"] == 2 * min(max(round(x[2] / 2), 0), 5)
+        assert t.params["q"] == 0.25 * min(max(round(x[3] / 0.25), 0), 4)
+        assert isinstance(t.params["n"], int) and isinstance(t.params["k"], int)
+
+
+def test_log_scale_search_converges_in_log_space():
+    space = {"lr": FloatDistribution(1e-6, 1.0, log=True)}
+    study = optuna.create_study(sampler=WOASampler(10, 30, seed=0, search_space=space))
+    study.optimize(
+        lambda t: (math.log10(t.suggest_float("lr", 1e-6, 1.0, log=True)) + 3.0) ** 2,
+        n_trials=300,
+    )
+    assert study.best_params["lr"] == pytest.approx(1e-3, rel=1e-3)
+
+
+def test_categorical_falls_back_with_warning():
+    sampler = WOASampler(POP, GENS, seed=0, search_space=SPACE)
+    study = optuna.create_study(sampler=sampler)
+
+    def obj(trial):
+        c = trial.suggest_categorical("c", ["a", "b"])
+        return objective(trial) + (c == "b")
+
+    with pytest.warns(UserWarning, match="'c'.*RandomSampler"):
+        study.optimize(obj, n_trials=POP)
+    assert {t.params["c"] for t in study.trials} <= {"a", "b"}
+    X = WOA(POP, GENS, seed=0).start(LO, HI).ask()
+    np.testing.assert_array_equal([[t.params["x0"], t.params["x1"]] for t in study.trials], X)
+
+
+def test_inferred_search_space_starts_after_first_trial():
+    study = optuna.create_study(sampler=PSOSampler(POP, GENS, seed=0))
+    study.optimize(objective, n_trials=1 + POP * 2)
+    key = "PSOSampler:generation"
+    assert key not in study.trials[0].system_attrs
+    assert [t.system_attrs[key] for t in study.trials[1:]] == [0] * POP + [1] * POP
+
+
+@pytest.mark.parametrize("sampler_cls", [WOASampler, PSOSampler])
+def test_inferred_space_with_categorical_warns(sampler_cls):
+    study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=0))
+
+    def obj(trial):
+        trial.suggest_categorical("c", [1, 2])
+        return objective(trial)
+
+    with pytest.warns(UserWarning, match="float and int parameters only"):
+        study.optimize(obj, n_trials=3)
+    assert isinstance(study.trials[2].distributions["c"], CategoricalDistribution)
+
+
+@pytest.mark.parametrize("sampler_cls", [WOASampler, PSOSampler])
+def test_seed_reproducible(sampler_cls):
+    def run(seed):
+        study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=seed))
+        study.optimize(objective, n_trials=20)
+        return [t.params for t in study.trials]
+
+    assert run(3) == run(3)
+    assert run(3) != run(4)
+
+
+def test_maximize_is_negated_minimize():
+    study = optuna.create_study(
+        direction="maximize", sampler=WOASampler(POP, GENS, seed=0, search_space=SPACE)
+    )
+    study.optimize(lambda t: -objective(t), n_trials=POP * GENS)
+    neg = -np.array([t.value for t in study.trials]).reshape(GENS, POP).max(axis=1)
+    np.testing.assert_array_equal(np.minimum.accumulate(neg), direct_history(WOA))
+
+
+def test_multi_objective_rejected():
+    study = optuna.create_study(
+        directions=["minimize", "minimize"], sampler=WOASampler(POP, seed=0, search_space=SPACE)
+    )
+    with pytest.raises(ValueError, match="multi-objective"):
+        study.optimize(lambda t: (objective(t), 0.0), n_trials=1, catch=())
+
+
+def test_population_mismatch_on_resume_raises(tmp_path):
+    url = f"sqlite:///{tmp_path / 'm.db'}"
+    study = optuna.create_study(
+        study_name="m", storage=url, sampler=WOASampler(POP, seed=0, search_space=SPACE)
+    )
+    study.optimize(objective, n_trials=2)
+    study = optuna.load_study(
+        study_name="m", storage=url, sampler=WOASampler(POP + 1, seed=0, search_space=SPACE)
+    )
+    with pytest.raises(ValueError, match="population_size"):
+        study.optimize(objective, n_trials=1)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"population_size": 0}, "population_size"),
+        ({"max_iter": -1}, "max_iter"),
+        ({"seed": -2}, "seed"),
+    ],
+)
+@pytest.mark.parametrize("sampler_cls", [WOASampler, PSOSampler])
+def test_bad_sampler_args_raise_at_construction(sampler_cls, kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        sampler_cls(**kwargs)
+
+
+def test_hydra_instantiate_from_plain_kwargs():
+    def make(target, **kwargs):
+        cfg = {"_target_": f"ppps_bench.optim.{target}", **kwargs}
+        return instantiate(cfg, _execution_whitelist_="ppps_bench.optim.*")
+
+    woa = make("WOASampler", population_size=6, max_iter=10, variant="whole_vector", seed=1)
+    pso = make("PSOSampler", population_size=6, w=0.9, w_end=0.4, c1=2.0, c2=2.0, seed=1)
+    opt = make("WOA", population_size=6, max_iter=10, tol=1e-5, seed=0)
+    assert isinstance(woa, WOASampler) and woa.variant == "whole_vector"
+    assert isinstance(pso, PSOSampler) and pso.w_end == 0.4
+    assert isinstance(opt, WOA) and opt.tol == 1e-5
+    study = optuna.create_study(sampler=woa)
+    study.optimize(objective, n_trials=8)
+    assert len(study.trials) == 8
+
+
+def test_lowest_numbered_trial_owns_a_duplicated_individual():
+    # Simulates two workers of different processes claiming the same individual.
+    key = "WOASampler"
+    study = optuna.create_study(sampler=WOASampler(POP, GENS, seed=0, search_space=SPACE))
+    trials = [study.ask(SPACE) for _ in range(POP)]
+    dup = study.ask(SPACE)  # extra trial, then forged into a duplicate of individual 0
+    owner = study.trials[trials[0].number].system_attrs
+    for name in ("generation", "index", "x"):
+        study._storage.set_trial_system_attr(dup._trial_id, f"{key}:{name}", owner[f"{key}:{name}"])
+    study.tell(dup, -1000.0)
+    for t in trials:
+        study.tell(t, objective(t))
+    study.optimize(objective, n_trials=POP * (GENS - 1))
+    np.testing.assert_array_equal(best_per_generation_owned(study), direct_history(WOA))
+
+
+def best_per_generation_owned(study):
+    key = "WOASampler"
+    gens = {}
+    for t in members(study, WOASampler):
+        gen = gens.setdefault(t.system_attrs[f"{key}:generation"], {})
+        gen.setdefault(t.system_attrs[f"{key}:index"], t.value)
+    return np.minimum.accumulate([min(g.values()) for _, g in sorted(gens.items())])
+
+
+@pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
+def test_sampler_exposes_every_algorithm_parameter(sampler_cls, opt_cls):
+    run_control = {"tol", "stall_iter", "stall_tol", "nan_policy", "self"}
+    opt_params = set(inspect.signature(opt_cls).parameters) - run_control
+    sampler_params = set(inspect.signature(sampler_cls).parameters)
+    assert opt_params <= sampler_params
+    assert set(sampler_cls._optimizer_params) | {"seed"} == opt_params
+    defaults = {k: v.default for k, v in inspect.signature(sampler_cls).parameters.items()}
+    made = sampler_cls()._make_optimizer()
+    assert all(getattr(made, k) == defaults[k] for k in sampler_cls._optimizer_params)
