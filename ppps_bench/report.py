@@ -501,10 +501,22 @@ def preset_section(preset: Preset, artifacts: Artifacts, out: Path) -> str:
 
 
 # ---------------------------------------------------------------- the report
+def portable_uri(uri: str) -> str:
+    """A SQLite URI under the project root, written relative to it (no machine paths)."""
+    from ppps_bench.config import project_root
+
+    root = project_root().rstrip("/") + "/"
+    prefix = "sqlite:///"
+    if uri.startswith(prefix) and uri[len(prefix) :].startswith(root):
+        return prefix + uri[len(prefix) + len(root) :]
+    return uri
+
+
 def header_section(args: argparse.Namespace, presets: Sequence[Preset]) -> str:
     """Title, sources and what is computed here versus read from the runs."""
+    uri = portable_uri(args.tracking_uri)
     command = (
-        f"python -m ppps_bench.report --tracking-uri {args.tracking_uri} "
+        f"python -m ppps_bench.report --tracking-uri {uri} "
         f"--experiment-name {args.experiment_name} --run-experiment {args.run_experiment} "
         f"--errors {' '.join(args.errors)} --name {args.name}"
     )
@@ -512,12 +524,13 @@ def header_section(args: argparse.Namespace, presets: Sequence[Preset]) -> str:
         [
             "# Reproduction of Shen et al. 2024: WOA-RBF pose-error compensation of a 4-PPPS "
             "parallel mechanism",
-            f"Runs: MLflow experiment `{args.experiment_name}` in `{args.tracking_uri}`, tag "
+            f"Runs: MLflow experiment `{args.experiment_name}` in `{uri}`, tag "
             f"`experiment={args.run_experiment}`, FINISHED multirun children only; error presets "
             + ", ".join(f"`{p.name}`" for p in presets)
             + ". Table 2 and Figs. 4–5 are computed here from the nominal mechanism (no run "
             "logs them); every other number and figure is a statistic of what the runs logged.",
-            f"Regenerate: `{command}`",
+            "Regenerate the runs and this report: `experiments/reproduce_paper.sh`; the report "
+            f"alone: `{command}` (paths relative to the project root).",
         ]
     )
 

@@ -270,3 +270,33 @@ def test_mlflow_server_lists_smoke_runs_over_rest(smoke_root, tmp_path):
             server.wait(timeout=20)
         except subprocess.TimeoutExpired:
             server.kill()
+
+
+def test_ctrl_c_closes_the_run_killed(tmp_path):
+    """SIGINT during the fit ends the MLflow run KILLED, never FINISHED."""
+    import signal
+
+    cmd = [
+        sys.executable, "-m", "ppps_bench", "+experiment=smoke", "model.max_iter=1000000",
+        "model.tol=null", f"paths.root_dir={tmp_path}",
+    ]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+    db = tmp_path / "outputs" / "mlflow" / "mlflow.db"
+    try:
+        for _ in range(240):  # wait until the run exists and the fit has started
+            if db.exists() and (tmp_path / "data" / "cache").exists():
+                _, found = runs(tmp_path)
+                if found and found[0].info.status == "RUNNING":
+                    break
+            time.sleep(0.5)
+        else:
+            pytest.fail("the run never started")
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode != 0
+    _, found = runs(tmp_path)
+    assert [r.info.status for r in found] == ["KILLED"]
