@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import sys
 import warnings
-from contextlib import AbstractContextManager, nullcontext
+from collections.abc import Iterator
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -58,16 +59,15 @@ def progress_context(console: Console, enabled: bool) -> AbstractContextManager[
             progress.start()
         progress.update(task, completed=iteration, total=total, best=best)
 
-    class _Ctx:
-        def __enter__(self) -> None:
-            self._inner = reporting(update)
-            self._inner.__enter__()
-
-        def __exit__(self, *exc: Any) -> None:
-            self._inner.__exit__(*exc)
+    @contextmanager
+    def bar() -> Iterator[None]:
+        try:
+            with reporting(update):
+                yield
+        finally:
             progress.stop()
 
-    return _Ctx()
+    return bar()
 
 
 def print_result(console: Console, cfg: DictConfig, result: Result) -> None:
@@ -135,7 +135,7 @@ def task(cfg: DictConfig) -> float:
         print_result(console, cfg, result)
         art = write_outputs(result, cfg, Path(hc.runtime.output_dir))
         metrics = result.score.metrics
-        tracker.log_metrics({k: v for k, v in metrics.items()})
+        tracker.log_metrics(metrics)
         curve = convergence(result.model)
         if curve is not None:
             tracker.log_series({"fit/best_fitness": curve})

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -110,11 +111,8 @@ def run(cfg: DictConfig, components: Components, reporter: Any = None) -> Result
     if isinstance(model, Oracle):
         model.set_params(cell=cell)
     t0 = time.perf_counter()
-    if reporter is None:
+    with reporter if reporter is not None else nullcontext():
         model.fit(dataset.X_train, dataset.Y_train)
-    else:
-        with reporter:
-            model.fit(dataset.X_train, dataset.Y_train)
     fit_seconds = time.perf_counter() - t0
     score = evaluate_compensation(cell, model, trajectory, dataset, limits=traj_spec.limits)
     score.metrics["fit_seconds"] = fit_seconds
