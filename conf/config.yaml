@@ -1,9 +1,10 @@
-# ppps-bench root config. Compose with +experiment=NAME (conf/experiment/), override any key.
+# ppps-bench root config: one model on one simulated cell. Compose an experiment with
+# +experiment=NAME (conf/experiment/) and override any key, e.g. cell=tracker seed=3.
 defaults:
   - _self_
   - paths: default
   - mechanism: paper_4ppps
-  - errors: paper
+  - cell: paper
   - dataset: paper_600
   - trajectory: paper_eq20
   - model: woa_rbf
@@ -21,6 +22,9 @@ optimized_metric: improvement/mean_pose_pct
 tags: {}
 # show the fit progress bar (disable for quiet multiruns)
 progress: true
+# Python packages whose classes a config may build (_target_); to plug in your own model:
+# 'allowed_targets=[ppps_bench.*,mylab.*]' model._target_=mylab.models.MyComp
+allowed_targets: [ppps_bench.*]
 
 hydra:
   run:
@@ -32,4 +36,4 @@ hydra:
     chdir: false
   callbacks:
     mlflow_sweep:
-      _target_: ppps_bench.tracking.MlflowSweepCallback
+      _target_: ppps_bench.pipeline.tracking.MlflowSweepCallback

@@ -90,8 +90,8 @@ def make_model(variant: str, seed: int, quick: bool, cell: Any) -> Any:
 
 def run_case(preset: str, seed: int, variants: list[str], quick: bool) -> list[dict[str, Any]]:
     """All variants on one (preset, seed): records with metrics and fit time."""
+    from ppps_bench.kinematics.trajectories import paper_eq20
     from ppps_bench.simulation import DatasetSpec, build_dataset, make_cell, score_compensation
-    from ppps_bench.trajectories import paper_eq20
 
     warnings.simplefilter("ignore")  # Eq. 20 leaves the travel (warn mode), GP bound notes
     cell = make_cell(preset, seed)

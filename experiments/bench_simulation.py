@@ -17,12 +17,12 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 from rich.table import Table
+from timing import median_seconds
 
 from ppps_bench import paper
+from ppps_bench.axes import POSE_AXES
+from ppps_bench.kinematics.trajectories import paper_eq20
 from ppps_bench.simulation import Oracle, build_dataset, evaluate_compensation, make_cell
-from ppps_bench.timing import median_seconds
-from ppps_bench.trajectories import paper_eq20
-from ppps_bench.validation import POSE_AXES
 
 
 def main() -> None:

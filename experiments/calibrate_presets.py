@@ -16,12 +16,12 @@ import warnings
 import numpy as np
 
 from ppps_bench import paper
-from ppps_bench.cell import PAPER_TOLERANCES, Cell, CellSpec, make_cell
-from ppps_bench.compliance import ColumnCompliance
-from ppps_bench.error_distributions import ErrorDistribution
-from ppps_bench.mechanism import Mechanism
-from ppps_bench.scoring import pose_error
-from ppps_bench.trajectories import paper_eq20
+from ppps_bench.kinematics.mechanism import Mechanism
+from ppps_bench.kinematics.trajectories import paper_eq20
+from ppps_bench.simulation.cell import PAPER_TOLERANCES, Cell, CellSpec, make_cell
+from ppps_bench.simulation.compliance import ColumnCompliance
+from ppps_bench.simulation.error_distributions import ErrorDistribution
+from ppps_bench.simulation.scoring import pose_error
 
 SEEDS = range(20)
 

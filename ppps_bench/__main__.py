@@ -1,6 +1,6 @@
 """``python -m ppps_bench``: the Hydra experiment CLI (see :mod:`ppps_bench.cli`)."""
 
-from ppps_bench.cli import main
+from ppps_bench.pipeline.cli import main
 
 if __name__ == "__main__":
     main()

@@ -8,10 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Table 1, mm (structural) and mm / degrees (technical)
-TABLE1 = {"L": 4682.0, "W": 5960.0, "l": 2682.0, "w": 3980.0, "H": 1055.0}
-TABLE1_LIMITS = {"travel_x": 300.0, "travel_y": 300.0, "travel_z": 200.0, "ball_hinge_deg": 5.0}
-
 #: Table 2 poses [x, y, z mm, alpha, beta, gamma deg]
 TABLE2_POSES = np.array(
     [

@@ -1,6 +1,5 @@
 # @package _global_
-# A baseline beyond the paper: gp.
-# python -m ppps_bench +experiment=gp
+# Selects model=gp and names the run gp: python -m ppps_bench +experiment=gp
 defaults:
   - override /model: gp
 name: gp

@@ -1,6 +1,5 @@
 # @package _global_
-# A baseline beyond the paper: kinematic_calibration.
-# python -m ppps_bench +experiment=kinematic_calibration
+# Selects model=kinematic_calibration and names the run kinematic_calibration: python -m ppps_bench +experiment=kinematic_calibration
 defaults:
   - override /model: kinematic_calibration
 name: kinematic_calibration

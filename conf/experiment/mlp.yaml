@@ -1,6 +1,5 @@
 # @package _global_
-# A baseline beyond the paper: mlp.
-# python -m ppps_bench +experiment=mlp
+# Selects model=mlp and names the run mlp: python -m ppps_bench +experiment=mlp
 defaults:
   - override /model: mlp
 name: mlp

@@ -1,7 +1,6 @@
 # @package _global_
-# All paper models x seeds in one multirun (nested MLflow runs under one parent):
-# python -m ppps_bench +experiment=paper_comparison
-# python -m ppps_bench -m +experiment=paper_comparison errors=tracker 'seed=range(0,20)'
+# A multirun of the paper's three models and no compensation over seeds 0-9, without progress
+# bars: python -m ppps_bench +experiment=paper_comparison [cell=tracker] ['seed=range(0,20)']
 name: paper_comparison
 progress: false
 hydra:

@@ -1,6 +1,5 @@
 # @package _global_
-# The paper's unoptimized RBF baseline on the paper preset.
-# python -m ppps_bench +experiment=rbf
+# Selects model=rbf and names the run rbf: python -m ppps_bench +experiment=rbf
 defaults:
   - override /model: rbf
 name: rbf

@@ -1,8 +1,9 @@
 # @package _global_
-# The whole pipeline in a few seconds (used by CI): small dataset, short WOA, short trajectory.
-# python -m ppps_bench +experiment=smoke
+# The whole pipeline in seconds, for any model: python -m ppps_bench +experiment=smoke model=mlp
+# A small dataset and trajectory on the tracker cell; conf/smoke/<model>.yaml shrinks the model.
 defaults:
-  - override /errors: tracker
+  - optional /smoke: ${model}
+  - override /cell: tracker
   - override /model: woa_rbf
 name: smoke
 dataset:
@@ -10,8 +11,4 @@ dataset:
   n_train: 100
 trajectory:
   n: 100
-model:
-  n_centers: 8
-  population_size: 10
-  max_iter: 15
 progress: false

@@ -1,9 +1,12 @@
 # Gaussian-process regression: anisotropic RBF (or Matern) kernel plus white noise.
+# ${default:} is the value written once in the class's signature.
 _target_: ppps_bench.models.GPCompensator
-kernel: rbf          # rbf | matern
-nu: 2.5
-multi_output: shared
-noise_level: 1.0e-2   # initial white-noise level (standardized); 1e-6 starts in a local optimum
-n_restarts_optimizer: 0
-max_opt_iter: 100
+kernel: ${default:}
+nu: ${default:}
+multi_output: ${default:}
+length_scale_bounds: ${default:}
+noise_level: ${default:}
+noise_bounds: ${default:}
+n_restarts_optimizer: ${default:}
+max_opt_iter: ${default:}
 random_state: ${seed}

@@ -1,12 +1,13 @@
-# Multilayer perceptron baseline (torch, CPU, deterministic), early stopping on a validation split.
+# Multilayer perceptron (torch, CPU, deterministic), early stopping on a validation split.
+# ${default:} is the value written once in the class's signature.
 _target_: ppps_bench.models.MLPCompensator
-hidden_layers: [64, 64]
-activation: tanh
-learning_rate: 3.0e-3
-weight_decay: 0.0
-max_epochs: 2000
-batch_size: null
-early_stopping: true
-validation_fraction: 0.1
-patience: 200
+hidden_layers: ${default:}
+activation: ${default:}
+learning_rate: ${default:}
+weight_decay: ${default:}
+max_epochs: ${default:}
+batch_size: ${default:}
+early_stopping: ${default:}
+validation_fraction: ${default:}
+patience: ${default:}
 random_state: ${seed}

@@ -1,7 +1,9 @@
 # Unoptimized Gaussian RBF network (paper Eq. 12): k-means centres, Haykin width, ridge weights.
+# ${default:} is the value written once in the class's signature.
 _target_: ppps_bench.models.RBFNetwork
-n_centers: 20
-centers: kmeans
-sigma: haykin
-ridge: 1.0e-8
+n_centers: ${default:}
+centers: ${default:}
+sigma: ${default:}
+ridge: ${default:}
+n_init: ${default:}
 random_state: ${seed}

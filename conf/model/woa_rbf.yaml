@@ -1,13 +1,17 @@
-# RBF network whose centres and widths are tuned by WOA (paper §5.2: 50 whales, 500 iterations,
-# threshold 1e-5); output weights solved by least squares for every candidate.
+# RBF network whose centres and widths are searched by WOA (paper §5.2: 50 whales, 500
+# iterations, threshold 1e-5); output weights solved by least squares for every candidate.
+# ${default:} is the value written once in the class's signature.
 _target_: ppps_bench.models.WOARBF
-n_centers: 20
-width: per_unit
-fitness: train
-validation_fraction: 0.2
-paper_literal: false
-population_size: 50
-max_iter: 500
-tol: 1.0e-5
-ridge: 1.0e-8
+n_centers: ${default:}
+width: ${default:}
+fitness: ${default:}
+validation_fraction: ${default:}
+paper_literal: ${default:}
+population_size: ${default:}
+max_iter: ${default:}
+tol: ${default:}
+ridge: ${default:}
+width_range: ${default:}
+weight_bound: ${default:}
+optimizer_options: ${default:}
 random_state: ${seed}

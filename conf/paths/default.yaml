@@ -1,6 +1,6 @@
-# Every path hangs off root_dir, so no result depends on the working directory.
-# root_dir: PPPS_BENCH_ROOT if set, else the project checkout (where pyproject.toml is).
-root_dir: ${oc.env:PPPS_BENCH_ROOT,${ppps_root:}}
+# Every output hangs off root_dir: PPPS_BENCH_ROOT if set, else the working directory
+# (never the installed package).
+root_dir: ${oc.env:PPPS_BENCH_ROOT,${cwd:}}
 log_dir: ${paths.root_dir}/outputs
 cache_dir: ${paths.root_dir}/data/cache
 mlflow_dir: ${paths.log_dir}/mlflow

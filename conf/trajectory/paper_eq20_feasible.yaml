@@ -1,7 +1,7 @@
 # Eq. 20 with its translation scaled uniformly into 95% of the joint travel.
-_target_: ppps_bench.trajectories.TrajectorySpec
+_target_: ppps_bench.kinematics.TrajectorySpec
 kind: paper_eq20_feasible
-n: 600
+n: ${default:}
 path: null
-fraction: 0.95
+fraction: ${default:}
 limits: strict

@@ -25,11 +25,11 @@ from typing import Any, Self
 import numpy as np
 from scipy.optimize import least_squares
 
-from ppps_bench.mechanism import Mechanism
+from ppps_bench.kinematics.mechanism import Mechanism
+from ppps_bench.kinematics.structural_errors import N_ERRORS
 from ppps_bench.models._checks import check_float, check_int
 from ppps_bench.models.base import Compensator
 from ppps_bench.models.reference import check_xy
-from ppps_bench.structural_errors import N_ERRORS
 
 
 def identifiable_basis(J0: np.ndarray, rtol: float) -> tuple[np.ndarray, np.ndarray, int]:

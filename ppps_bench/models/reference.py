@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
 
-from ppps_bench.validation import as_batch
+from ppps_bench.checks import as_batch
 
 
 def check_xy(X: Any, Y: Any = None) -> tuple[np.ndarray, np.ndarray | None]:

@@ -1,0 +1,3 @@
+# @package model
+# Small settings of this model for +experiment=smoke.
+max_nfev: 20

@@ -1,0 +1,128 @@
+"""Input checks shared by every public API: (N, 6) arrays, and declared parameter constraints.
+
+Every class that takes parameters declares them once, as scikit-learn estimators do::
+
+    _parameter_constraints = {"n_centers": [Interval(Integral, 1, None, closed="left")]}
+
+with scikit-learn's constraint objects (:class:`Interval`, :class:`StrOptions`, ``None``,
+``"boolean"`` ...). Estimators are checked by scikit-learn's own ``_validate_params`` in ``fit``;
+optimizers, samplers and the config dataclasses call :func:`validate` on construction. Both
+read the same declaration, and :func:`check_params` turns a violation into a
+:class:`ParameterError` that names the parameter and its allowed values, which the pipeline
+prefixes with the config path (``model.ridge``, ``cell.tracker.mpe_um``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from numbers import Integral, Real
+from typing import Any
+
+import numpy as np
+from sklearn.utils._param_validation import (
+    Interval,
+    InvalidParameterError,
+    Options,
+    StrOptions,
+    make_constraint,
+    validate_parameter_constraints,
+)
+
+__all__ = [
+    "FRACTION",
+    "NON_NEGATIVE",
+    "POSITIVE",
+    "POSITIVE_INT",
+    "SEED",
+    "Interval",
+    "Options",
+    "ParameterError",
+    "StrOptions",
+    "as_batch",
+    "check_params",
+    "one_of",
+    "validate",
+]
+
+#: an integer >= 1 (sizes, counts, iterations)
+POSITIVE_INT = Interval(Integral, 1, None, closed="left")
+#: a finite real > 0 (scales, widths, tolerances)
+POSITIVE = Interval(Real, 0, None, closed="neither")
+#: a finite real >= 0
+NON_NEGATIVE = Interval(Real, 0, None, closed="left")
+#: a real in the open interval (0, 1)
+FRACTION = Interval(Real, 0, 1, closed="neither")
+#: the one meaning of a seed everywhere: an integer >= 0 (every random draw is seeded)
+SEED = Interval(Integral, 0, None, closed="left")
+
+
+class ParameterError(InvalidParameterError):
+    """A parameter violates its declared constraint (a ``ValueError`` and a ``TypeError``).
+
+    ``param`` is the parameter's name on its owner, ``allowed`` the allowed values in words.
+    """
+
+    def __init__(self, owner: str, param: str, allowed: str, value: Any) -> None:
+        self.owner, self.param, self.allowed, self.value = owner, param, allowed, value
+        super().__init__(f"{owner}.{param} must be {allowed}, got {value!r}")
+
+    def within(self, owner: str, prefix: str) -> ParameterError:
+        """The same error seen from ``owner``, whose parameter ``prefix`` holds the offender."""
+        return ParameterError(owner, f"{prefix}.{self.param}", self.allowed, self.value)
+
+
+def one_of(*options: str) -> StrOptions:
+    """A string-choice constraint that lists its options in the order given."""
+    return StrOptions(dict.fromkeys(options).keys())  # an ordered set view
+
+
+def describe(constraints: list[Any]) -> str:
+    """The allowed values of a constraint list in words (scikit-learn's wording)."""
+    shown = [str(c) for c in map(make_constraint, constraints) if not c.hidden]
+    return shown[0] if len(shown) == 1 else f"{', '.join(shown[:-1])} or {shown[-1]}"
+
+
+def check_params(owner: str, constraints: Mapping[str, Any], values: Mapping[str, Any]) -> None:
+    """Raise :class:`ParameterError` for the first value that meets none of its constraints."""
+    for name, allowed in constraints.items():
+        if name not in values or allowed == "no_validation":
+            continue
+        try:
+            validate_parameter_constraints({name: allowed}, {name: values[name]}, owner)
+        except InvalidParameterError:
+            raise ParameterError(owner, name, describe(allowed), values[name]) from None
+
+
+def validate(obj: Any) -> None:
+    """Check ``obj``'s attributes against its class's ``_parameter_constraints``."""
+    constraints = type(obj)._parameter_constraints
+    check_params(type(obj).__name__, constraints, {k: getattr(obj, k) for k in constraints})
+
+
+def as_batch(values: object, name: str, what: str) -> tuple[np.ndarray, bool]:
+    """Return ``values`` as a float (N, 6) array and whether a single (6,) row was given.
+
+    ``what`` describes the six columns for the error message. Raises ``ValueError`` on a wrong
+    shape, an empty batch or a NaN/inf entry (naming its row and column).
+    """
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be numeric with shape (6,) or (N, 6) {what}: {exc}") from exc
+    single = arr.ndim == 1
+    if single:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != 6:
+        raise ValueError(
+            f"{name} must have shape (6,) or (N, 6) {what}, got shape {np.shape(values)}"
+        )
+    if arr.shape[0] == 0:
+        raise ValueError(f"{name} is empty: need at least one row of shape (6,) {what}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        row, col = np.argwhere(bad)[0]
+        raise ValueError(
+            f"{name}[{row}, {col}] is {arr[row, col]}: every entry must be finite "
+            f"({bad.any(axis=1).sum()} bad row(s))"
+        )
+    return arr, single

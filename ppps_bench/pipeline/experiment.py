@@ -1,0 +1,205 @@
+"""One experiment, the single pipeline: build, simulate, measure, fit, compensate, score.
+
+:func:`build_components` instantiates and checks every component of a composed config before
+any computation, so a bad value fails at once with a :class:`ConfigError` that names the full
+override path (``model.ridge``, ``cell.tracker.mpe_um``) and the allowed values.
+:func:`run` then does the work. The CLI, the benchmark scripts and the tests all call these
+two (:func:`run_config` chains them), so there is one way to fit and score a model.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from contextlib import AbstractContextManager, nullcontext
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from hydra.errors import InstantiationException
+from omegaconf import DictConfig, OmegaConf
+
+from ppps_bench.checks import SEED, ParameterError, check_params
+from ppps_bench.config import build
+from ppps_bench.kinematics import Mechanism, TrajectorySpec, WorkspaceError, WorkspaceWarning
+from ppps_bench.models import Oracle
+from ppps_bench.simulation import Cell, CellSpec, Dataset, DatasetSpec, build_dataset
+from ppps_bench.simulation.scoring import Score, evaluate_compensation, metric_names
+
+#: the config nodes built into objects, in build order, with the class each must produce
+COMPONENTS: dict[str, type | None] = {
+    "mechanism": Mechanism,
+    "cell": CellSpec,
+    "dataset": DatasetSpec,
+    "trajectory": TrajectorySpec,
+    "model": None,  # any estimator with fit(X, Y) / predict(X): the plug-in protocol
+}
+
+
+class ConfigError(ValueError):
+    """A config value is invalid. ``key`` is its full override path; the message starts with it."""
+
+    def __init__(self, key: str, message: str) -> None:
+        self.key = key
+        super().__init__(message if message.startswith(key) else f"{key}: {message}")
+
+
+@dataclass
+class Components:
+    """Everything a run needs, built and checked; ``trajectory`` holds the poses (N, 6)."""
+
+    mechanism: Mechanism
+    cell_spec: CellSpec
+    dataset_spec: DatasetSpec
+    trajectory_spec: TrajectorySpec
+    model: Any
+    trajectory: np.ndarray
+
+
+@dataclass
+class Result:
+    cell: Cell
+    dataset: Dataset
+    trajectory: np.ndarray
+    model: Any
+    score: Score
+    fit_seconds: float
+
+
+def _full_key(exc: BaseException, default: str) -> str:
+    """The ``full_key`` Hydra notes on an exception raised while building a node."""
+    for note in getattr(exc, "__notes__", ()):
+        if note.startswith("full_key: "):
+            return note.removeprefix("full_key: ")
+    for line in str(exc).splitlines():
+        if line.startswith("full_key: "):
+            return line.removeprefix("full_key: ")
+    return default
+
+
+def parameter_error(path: str, exc: ParameterError) -> ConfigError:
+    """``exc`` raised by the object built at config ``path``, as a :class:`ConfigError`."""
+    key = f"{path}.{exc.param}"
+    return ConfigError(key, f"{key} must be {exc.allowed}, got {exc.value!r}")
+
+
+def _build(cfg: DictConfig, key: str) -> Any:
+    allowed = [str(p) for p in cfg.get("allowed_targets") or []]
+    try:
+        return build(cfg[key], allowed, _convert_="all")
+    except ParameterError as exc:
+        raise parameter_error(_full_key(exc, key), exc) from None
+    except InstantiationException as exc:
+        path = _full_key(exc, key)
+        first = str(exc).splitlines()[0]
+        if "whitelist" in first:
+            target = OmegaConf.select(cfg, f"{path}._target_")
+            raise ConfigError(
+                f"{path}._target_",
+                f"{path}._target_: {target} is not allowed; allowed_targets={allowed} (add its "
+                f"package, e.g. 'allowed_targets=[{','.join([*allowed, '<package>.*'])}]')",
+            ) from None
+        raise ConfigError(f"{path}._target_", f"{path}._target_: {first}") from None
+    except (ValueError, TypeError) as exc:
+        path = _full_key(exc, key)
+        raise ConfigError(path, f"{path}: {exc}") from None
+
+
+def check_model(model: Any, n_train: int) -> None:
+    """The plug-in protocol, the model's declared parameter constraints and its data needs."""
+    for method in ("fit", "predict"):
+        if not callable(getattr(model, method, None)):
+            raise ConfigError(
+                "model._target_",
+                f"model._target_ must build an estimator with fit(X, Y) and predict(X), got "
+                f"{type(model).__name__} without {method}",
+            )
+    constraints = getattr(model, "_parameter_constraints", None)
+    if constraints and hasattr(model, "get_params"):
+        try:
+            check_params(type(model).__name__, constraints, model.get_params(deep=False))
+        except ParameterError as exc:
+            raise parameter_error("model", exc) from None
+    needed = getattr(model, "required_samples", None)
+    if callable(needed) and n_train < needed():
+        raise ConfigError(
+            "dataset.n_train",
+            f"dataset.n_train={n_train} is too few for this model: {type(model).__name__} with "
+            f"these model.* settings needs at least {needed()} training poses",
+        )
+
+
+def build_components(cfg: DictConfig) -> Components:
+    """Instantiate and check every component; raises :class:`ConfigError` naming the key."""
+    try:
+        check_params("config", {"seed": [SEED]}, {"seed": cfg.get("seed")})
+    except ParameterError as exc:
+        raise ConfigError("seed", f"seed must be {exc.allowed}, got {exc.value!r}") from None
+    parts: dict[str, Any] = {}
+    for key, cls in COMPONENTS.items():
+        parts[key] = _build(cfg, key)
+        if cls is not None and not isinstance(parts[key], cls):
+            raise ConfigError(
+                f"{key}._target_", f"{key}._target_ must build a {cls.__name__}, got {parts[key]!r}"
+            )
+    check_model(parts["model"], parts["dataset"].n_train)
+    metric = cfg.get("optimized_metric")
+    if metric is not None and metric not in metric_names():
+        raise ConfigError(
+            "optimized_metric",
+            f"optimized_metric must be null or a logged metric (DESIGN.md §6), got {metric!r}; "
+            f"e.g. {', '.join(metric_names()[:4])}, ...",
+        )
+    traj_spec = parts["trajectory"]
+    try:
+        trajectory = traj_spec.poses(parts["mechanism"])
+        parts["mechanism"].check_limits(trajectory, traj_spec.limits)
+    except WorkspaceError as exc:
+        raise ConfigError(
+            "trajectory.limits",
+            f"trajectory.limits=strict refuses this trajectory: {exc} (use trajectory.limits=warn "
+            "to run it anyway)",
+        ) from None
+    except ValueError as exc:
+        raise ConfigError("trajectory", f"trajectory: {exc}") from None
+    return Components(
+        parts["mechanism"], parts["cell"], parts["dataset"], traj_spec, parts["model"], trajectory
+    )
+
+
+def run(
+    cfg: DictConfig, components: Components, reporter: AbstractContextManager[Any] | None = None
+) -> Result:
+    """Simulate, measure, fit (with ``reporter`` as the progress context), compensate, score."""
+    seed = int(cfg.seed)
+    mech = components.mechanism
+    cell = components.cell_spec.build(seed, mech)
+    trajectory = components.trajectory
+    cache = cfg.paths.get("cache_dir")
+    dataset = build_dataset(cell, components.dataset_spec, seed, trajectory, cache)
+    model = components.model
+    if isinstance(model, Oracle):
+        model.set_params(cell=cell)  # the one reference allowed to read the simulated truth
+    t0 = time.perf_counter()
+    with reporter if reporter is not None else nullcontext():
+        model.fit(dataset.X_train, dataset.Y_train)
+    fit_seconds = time.perf_counter() - t0
+    with warnings.catch_warnings():
+        # build_components has already reported the trajectory's workspace violations once
+        warnings.simplefilter("ignore", WorkspaceWarning)
+        score = evaluate_compensation(
+            cell, model, trajectory, dataset, limits=components.trajectory_spec.limits
+        )
+    score.metrics["fit_seconds"] = fit_seconds
+    return Result(cell, dataset, trajectory, model, score, fit_seconds)
+
+
+def run_config(cfg: DictConfig, reporter: AbstractContextManager[Any] | None = None) -> Result:
+    """:func:`build_components` then :func:`run`: what scripts call with a composed config."""
+    return run(cfg, build_components(cfg), reporter)
+
+
+def convergence(model: Any) -> list[float] | None:
+    """Best fitness per iteration of a metaheuristic model, if it kept one."""
+    curve = getattr(model, "convergence_", None)
+    return None if curve is None else [float(v) for v in np.asarray(curve).ravel()]

@@ -1,0 +1,40 @@
+"""The simulated cell: the real mechanism, its error distributions, tracker and compliance.
+
+``make_cell(preset, seed)`` builds a real mechanism from a preset of ``conf/cell/`` (``paper``,
+``none``, ``tracker``, ``compliant``); ``build_dataset`` measures it as a laser tracker would;
+``score_compensation`` scores any model with ``predict(poses) -> Δd_hat`` on a trajectory
+against the cell's hidden truth (DESIGN.md §5-6).
+"""
+
+from ppps_bench.simulation.cell import Cell, CellSpec, make_cell
+from ppps_bench.simulation.compliance import ColumnCompliance
+from ppps_bench.simulation.datasets import Dataset, DatasetSpec, DatasetWarning, build_dataset
+from ppps_bench.simulation.error_distributions import BlockDistribution, ErrorDistribution
+from ppps_bench.simulation.presets import preset, preset_names
+from ppps_bench.simulation.scoring import (
+    Score,
+    evaluate_compensation,
+    pose_error,
+    score_compensation,
+)
+from ppps_bench.simulation.tracker import LaserTracker
+
+__all__ = [
+    "BlockDistribution",
+    "Cell",
+    "CellSpec",
+    "ColumnCompliance",
+    "Dataset",
+    "DatasetSpec",
+    "DatasetWarning",
+    "ErrorDistribution",
+    "LaserTracker",
+    "Score",
+    "build_dataset",
+    "evaluate_compensation",
+    "make_cell",
+    "pose_error",
+    "preset",
+    "preset_names",
+    "score_compensation",
+]

@@ -1,0 +1,124 @@
+"""The simulated cell: nominal model, real (erroneous) mechanism, compliance and tracker.
+
+This replaces the paper's Adams model and laser tracker (§6.1) by an exact simulation:
+``ik_real(P) = IK_true(P) + sink(P)`` holds the real platform at P, ``fk_real`` inverts it, and
+the tracker measures the reached pose with noise (DESIGN.md §5).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ppps_bench.axes import POSE_WHAT
+from ppps_bench.checks import as_batch
+from ppps_bench.kinematics.mechanism import KinematicsError, Mechanism
+from ppps_bench.kinematics.workspace import check_limit_mode
+from ppps_bench.seeding import rng_for
+from ppps_bench.simulation.compliance import ColumnCompliance
+from ppps_bench.simulation.error_distributions import ErrorDistribution
+from ppps_bench.simulation.tracker import LaserTracker
+
+
+class Cell:
+    """A real mechanism as a controller sees it: drives in, poses out, a tracker to measure."""
+
+    def __init__(
+        self,
+        nominal: Mechanism,
+        true: Mechanism,
+        tracker: LaserTracker | None = None,
+        compliance: ColumnCompliance | None = None,
+        name: str = "custom",
+    ) -> None:
+        self.nominal = nominal
+        self.true = true
+        self.tracker = tracker
+        self.compliance = compliance
+        self.name = name
+
+    def __repr__(self) -> str:
+        return (
+            f"Cell({self.name!r}, |e|={np.linalg.norm(self.true.errors.to_vector()):.3g}, "
+            f"tracker={self.tracker is not None}, compliance={self.compliance is not None})"
+        )
+
+    def ik_real(self, poses: np.ndarray, limits: str | None = None) -> np.ndarray:
+        """Drive readings (N, 6) mm that hold the real platform at ``poses`` [mm, deg]."""
+        P, single = as_batch(poses, "poses", POSE_WHAT)
+        q = self.true.inverse_kinematics(P, limits=limits)
+        if self.compliance is not None:
+            q = q + self.compliance.drive_offsets(self.true, P)
+        return q[0] if single else q
+
+    def fk_real(
+        self, drives: np.ndarray, limits: str | None = None, tol: float = 1e-11
+    ) -> np.ndarray:
+        """Pose [mm, deg] the real platform reaches for drive readings (N, 6) mm."""
+        q, single = as_batch(drives, "drives", "mm")
+        mode = check_limit_mode(limits or self.true.limits.mode)
+        P = self.true.forward_kinematics(q, limits=mode, tol=tol)
+        if self.compliance is not None:
+            # fixed point P = FK_true(q - sink(P)); the sink varies slowly, so it contracts fast
+            for _ in range(50):
+                new = self.true.forward_kinematics(
+                    q - self.compliance.drive_offsets(self.true, P), limits="off", tol=tol
+                )
+                step = np.abs(new - P).max()
+                P = new
+                if step <= tol:
+                    break
+            else:
+                raise KinematicsError("compliant forward kinematics did not converge in 50 steps")
+            self.true.check_limits(P, mode)
+        return P[0] if single else P
+
+    def drive_error(self, poses: np.ndarray) -> np.ndarray:
+        """The exact drive error ``IK_real(P) - IK_nom(P)`` (N, 6) mm, what models learn."""
+        P, single = as_batch(poses, "poses", POSE_WHAT)
+        d = self.ik_real(P, limits="off") - self.nominal.inverse_kinematics(P, limits="off")
+        return d[0] if single else d
+
+    def measure(self, poses: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """What the tracker reports for the reached ``poses``; exact without a tracker."""
+        P, _ = as_batch(poses, "poses", POSE_WHAT)
+        return P.copy() if self.tracker is None else self.tracker.measure(P, rng)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready identity of the cell (content hashing, logging)."""
+        g, lim = self.nominal.geometry, self.nominal.limits
+        return {
+            "name": self.name,
+            "geometry": [g.L, g.W, g.l, g.w, g.H],
+            "limits": [lim.travel_x, lim.travel_y, lim.travel_z, lim.ball_hinge_deg],
+            "actuation": list(self.nominal.actuation.joints),
+            "errors": [float(v).hex() for v in self.true.errors.to_vector()],
+            "tracker": None if self.tracker is None else repr(self.tracker),
+            "compliance": None if self.compliance is None else repr(self.compliance),
+        }
+
+
+@dataclass(frozen=True)
+class CellSpec:
+    """How to build a cell: an error distribution, an optional tracker and compliance."""
+
+    errors: ErrorDistribution
+    tracker: LaserTracker | None = None
+    compliance: ColumnCompliance | None = None
+    name: str = "custom"
+
+    def build(self, seed: int, mechanism: Mechanism | None = None) -> Cell:
+        """Draw the structural errors from stream ``errors`` of ``seed``."""
+        nominal = mechanism if mechanism is not None else Mechanism.paper()
+        errors = self.errors.sample(rng_for(seed, "errors"))
+        return Cell(nominal, nominal.with_errors(errors), self.tracker, self.compliance, self.name)
+
+
+def make_cell(spec: str | CellSpec, seed: int, mechanism: Mechanism | None = None) -> Cell:
+    """Build a cell from a preset name or a :class:`CellSpec`, with errors drawn from ``seed``."""
+    from ppps_bench.simulation.presets import preset
+
+    spec = preset(spec) if isinstance(spec, str) else spec
+    return spec.build(seed, mechanism)

@@ -1,0 +1,258 @@
+"""Calibration datasets measured on a simulated cell, content-addressed and cached on disk.
+
+For each sampled pose ``P_i`` (DESIGN.md §5): command ``q_i = IK_nom(P_i)``, the platform
+reaches ``FK_real(q_i)``, the tracker reports ``P~_i``, and the learning target is
+``Δd_i = q_i - IK_nom(P~_i)`` (without noise exactly ``IK_real(P~_i) - IK_nom(P~_i)``). The
+input is ``P~_i`` by default; ``input="ideal"`` is the paper's literal variant (input ``P_i``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import warnings
+from dataclasses import asdict, dataclass, field
+from numbers import Integral
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ppps_bench import paper
+from ppps_bench.checks import NON_NEGATIVE, POSITIVE_INT, Interval, ParameterError, one_of, validate
+from ppps_bench.kinematics.workspace import LIMIT_MODES, SAMPLERS, PoseBox, sample_poses
+from ppps_bench.seeding import rng_for
+from ppps_bench.simulation.cell import Cell
+
+INPUTS = ("measured", "ideal")
+FORMAT_VERSION = 1
+ARRAYS = ("ideal", "commanded", "reached", "measured", "delta_d", "train_idx", "test_idx")
+
+
+class DatasetWarning(UserWarning):
+    """A cache file was rebuilt, or a trajectory leaves the sampled box."""
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    """How to sample a dataset (paper §6.1: 600 poses, 500 train / 100 test).
+
+    ``box`` is ``[low(6), high(6)]`` in mm/deg, or ``None`` for the trajectory's per-axis range
+    widened by ``margin`` on each side (a learned model cannot be judged on poses it never saw
+    nearby). ``limits`` is the workspace-check mode applied to the sampled poses.
+    """
+
+    n: int = paper.PAPER_DATASET["n_poses"]
+    n_train: int = paper.PAPER_DATASET["n_train"]
+    sampler: str = "uniform"
+    input: str = "measured"
+    margin: float = 0.1
+    box: Any = None
+    limits: str = "warn"
+
+    _parameter_constraints: ClassVar[dict] = {
+        "n": [Interval(Integral, 2, None, closed="left")],
+        "n_train": [POSITIVE_INT],
+        "sampler": [one_of(*SAMPLERS)],
+        "input": [one_of(*INPUTS)],
+        "margin": [NON_NEGATIVE],
+        "limits": [one_of(*LIMIT_MODES)],
+    }
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if self.n_train >= self.n:
+            raise ParameterError(
+                type(self).__name__,
+                "n_train",
+                f"an int in [1, n - 1] = [1, {self.n - 1}] so that the test split is not empty",
+                self.n_train,
+            )
+        if self.box is not None:
+            try:
+                low, high = self.box
+                object.__setattr__(self, "box", (tuple(map(float, low)), tuple(map(float, high))))
+                PoseBox(*self.box)
+            except (TypeError, ValueError):
+                raise ParameterError(
+                    type(self).__name__,
+                    "box",
+                    "null or [[6 lows], [6 highs]] in mm / deg",
+                    self.box,
+                ) from None
+
+    @property
+    def n_test(self) -> int:
+        return self.n - self.n_train
+
+    def resolve_box(self, trajectory: np.ndarray | None) -> PoseBox:
+        if self.box is not None:
+            return PoseBox(*self.box)
+        if trajectory is None:
+            raise ValueError("dataset.box is None: a trajectory is needed to derive the box")
+        return PoseBox.around(trajectory, self.margin)
+
+
+@dataclass
+class Dataset:
+    """Arrays (N, 6) in mm / deg plus the train/test split; ``X``/``Y`` are what models see."""
+
+    ideal: np.ndarray
+    commanded: np.ndarray
+    reached: np.ndarray
+    measured: np.ndarray
+    delta_d: np.ndarray
+    train_idx: np.ndarray
+    test_idx: np.ndarray
+    input: str = "measured"
+    key: str = ""
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def X(self) -> np.ndarray:
+        return self.measured if self.input == "measured" else self.ideal
+
+    @property
+    def Y(self) -> np.ndarray:
+        return self.delta_d
+
+    @property
+    def X_train(self) -> np.ndarray:
+        return self.X[self.train_idx]
+
+    @property
+    def Y_train(self) -> np.ndarray:
+        return self.Y[self.train_idx]
+
+    @property
+    def X_test(self) -> np.ndarray:
+        return self.X[self.test_idx]
+
+    @property
+    def Y_test(self) -> np.ndarray:
+        return self.Y[self.test_idx]
+
+
+def dataset_key(cell: Cell, spec: DatasetSpec, seed: int, box: PoseBox) -> str:
+    """SHA-256 of everything that determines the dataset (cell, spec, box, seed, format)."""
+    ident = {
+        "version": FORMAT_VERSION,
+        "cell": cell.describe(),
+        "spec": {k: v for k, v in asdict(spec).items() if k != "box"},
+        "box": [list(box.low), list(box.high)],
+        "seed": int(seed),
+    }
+    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
+
+
+def simulate(cell: Cell, spec: DatasetSpec, seed: int, box: PoseBox) -> Dataset:
+    """Sample poses, command them, let the real cell move, measure, compute Δd."""
+    ideal = sample_poses(box, spec.n, rng_for(seed, "poses"), spec.sampler)
+    commanded = cell.nominal.inverse_kinematics(ideal, limits=spec.limits)
+    reached = cell.fk_real(commanded, limits="off")
+    measured = cell.measure(reached, rng_for(seed, "tracker"))
+    delta_d = commanded - cell.nominal.inverse_kinematics(measured, limits="off")
+    order = rng_for(seed, "split").permutation(spec.n)
+    return Dataset(
+        ideal,
+        commanded,
+        reached,
+        measured,
+        delta_d,
+        np.sort(order[: spec.n_train]),
+        np.sort(order[spec.n_train :]),
+        spec.input,
+    )
+
+
+def build_dataset(
+    cell: Cell,
+    spec: DatasetSpec | None = None,
+    seed: int = 0,
+    trajectory: np.ndarray | None = None,
+    cache_dir: str | Path | None = None,
+) -> Dataset:
+    """The dataset for (cell, spec, seed), loaded from ``cache_dir`` when a valid copy exists.
+
+    A cache entry is ``<key>.npz`` plus ``<key>.json`` (the identity and the SHA-256 of the
+    npz bytes). An entry whose bytes or identity do not match is rebuilt, never trusted.
+    Warns when ``trajectory`` leaves the sampled box.
+    """
+    spec = spec if spec is not None else DatasetSpec()
+    box = spec.resolve_box(trajectory)
+    if trajectory is not None and not box.contains(trajectory).all():
+        outside = int((~box.contains(trajectory)).sum())
+        warnings.warn(
+            f"{outside} trajectory pose(s) lie outside the sampled dataset box "
+            f"low={box.low} high={box.high}: the model extrapolates there",
+            DatasetWarning,
+            stacklevel=2,
+        )
+    key = dataset_key(cell, spec, seed, box)
+    meta = {
+        "key": key,
+        "seed": int(seed),
+        "spec": asdict(spec),
+        "cell": cell.name,
+        "box": [list(box.low), list(box.high)],
+    }
+    if cache_dir is not None:
+        cached = _load(Path(cache_dir), key)
+        if cached is not None:
+            cached.input, cached.key, cached.meta = spec.input, key, meta | {"cache": "hit"}
+            return cached
+    ds = simulate(cell, spec, seed, box)
+    ds.key, ds.meta = key, meta | {"cache": "miss" if cache_dir is not None else "off"}
+    if cache_dir is not None:
+        _save(Path(cache_dir), key, ds, meta | {"cell_identity": cell.describe()})
+    return ds
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _load(cache_dir: Path, key: str) -> Dataset | None:
+    npz, side = cache_dir / f"{key}.npz", cache_dir / f"{key}.json"
+    if not npz.exists() and not side.exists():
+        return None
+    try:
+        info = json.loads(side.read_text())
+        if info.get("key") != key or info.get("npz_sha256") != _sha256(npz):
+            raise ValueError("hash mismatch")
+        with np.load(npz) as data:
+            arrays = {name: data[name] for name in ARRAYS}
+        return Dataset(**arrays)
+    except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
+        warnings.warn(
+            f"dataset cache entry {npz.name} is corrupt or stale ({exc}); rebuilding it",
+            DatasetWarning,
+            stacklevel=3,
+        )
+        return None
+
+
+def _atomic_write(path: Path, write: Any) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _save(cache_dir: Path, key: str, ds: Dataset, meta: dict[str, Any]) -> None:
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    npz = cache_dir / f"{key}.npz"
+
+    def write_npz(tmp: Path) -> None:
+        with tmp.open("wb") as fh:
+            np.savez(fh, **{name: getattr(ds, name) for name in ARRAYS})
+
+    _atomic_write(npz, write_npz)
+    info = meta | {"npz_sha256": _sha256(npz)}
+    _atomic_write(cache_dir / f"{key}.json", lambda tmp: tmp.write_text(json.dumps(info, indent=2)))

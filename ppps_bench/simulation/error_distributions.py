@@ -1,0 +1,106 @@
+"""Distributions of the 72 structural errors (DESIGN.md §3), declared as plain data.
+
+Each block (``dM, Px, Py, Pz, dex, dey, dez, dS``) gets a :class:`BlockDistribution`;
+per-chain overrides replace it for one chain. Scales are mm for the length/position blocks
+and dimensionless for the direction blocks. ``scale`` multiplies everything.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from numbers import Real
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ppps_bench.checks import NON_NEGATIVE, Interval, ParameterError, check_params, one_of, validate
+from ppps_bench.kinematics.structural_errors import BLOCKS, StructuralErrors
+
+KINDS = ("normal", "uniform", "fixed", "zero")
+
+
+@dataclass(frozen=True)
+class BlockDistribution:
+    """``normal``: N(0, scale²); ``uniform``: U(-scale, scale); ``fixed``: every entry = scale;
+    ``zero``: 0."""
+
+    kind: str = "zero"
+    scale: float = 0.0
+
+    _parameter_constraints: ClassVar[dict] = {
+        "kind": [one_of(*KINDS)],
+        "scale": [Interval(Real, None, None, closed="neither")],
+    }
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if self.kind in ("normal", "uniform") and self.scale < 0:
+            raise ParameterError(
+                type(self).__name__, "scale", f"a float >= 0 for kind {self.kind}", self.scale
+            )
+        object.__setattr__(self, "scale", float(self.scale))
+
+    def sample(self, rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+        if self.kind == "normal":
+            return rng.normal(0.0, self.scale, shape)
+        if self.kind == "uniform":
+            return rng.uniform(-self.scale, self.scale, shape)
+        if self.kind == "fixed":
+            return np.full(shape, self.scale)
+        return np.zeros(shape)
+
+
+def _as_block(value: Any, owner: str, where: str) -> BlockDistribution:
+    """``value`` (a mapping of ``kind`` and ``scale``) as a block; errors name ``where``."""
+    if isinstance(value, BlockDistribution):
+        return value
+    if not isinstance(value, Mapping) or set(value) - {"kind", "scale"}:
+        raise ParameterError(owner, where, "a mapping of kind and scale", value)
+    try:
+        return BlockDistribution(**dict(value))
+    except ParameterError as exc:
+        raise exc.within(owner, where) from None
+
+
+@dataclass(frozen=True)
+class ErrorDistribution:
+    """Per-block distributions, per-chain overrides ``{chain (1-4): {block: ...}}``, a scale."""
+
+    blocks: Mapping[str, Any] = field(default_factory=dict)
+    chains: Mapping[Any, Mapping[str, Any]] = field(default_factory=dict)
+    scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        owner = type(self).__name__
+        blocks = {}
+        for name, value in dict(self.blocks).items():
+            if name not in BLOCKS:
+                raise ParameterError(owner, "blocks", f"blocks among {list(BLOCKS)}", name)
+            blocks[name] = _as_block(value, owner, f"blocks.{name}")
+        chains: dict[int, dict[str, BlockDistribution]] = {}
+        for chain, overrides in dict(self.chains).items():
+            if str(chain) not in ("1", "2", "3", "4"):
+                raise ParameterError(owner, "chains", "chains 1, 2, 3 or 4", chain)
+            c = int(chain)
+            chains[c] = {}
+            for name, value in dict(overrides).items():
+                if name not in BLOCKS:
+                    raise ParameterError(owner, f"chains.{c}", f"blocks among {list(BLOCKS)}", name)
+                chains[c][name] = _as_block(value, owner, f"chains.{c}.{name}")
+        check_params(owner, {"scale": [NON_NEGATIVE]}, {"scale": self.scale})
+        object.__setattr__(self, "blocks", blocks)
+        object.__setattr__(self, "chains", chains)
+        object.__setattr__(self, "scale", float(self.scale))
+
+    def sample(self, rng: np.random.Generator) -> StructuralErrors:
+        """Draw one error vector; block order and draw order are fixed (reproducible)."""
+        values = {}
+        for name, (_, shape) in BLOCKS.items():
+            block = self.blocks.get(name, BlockDistribution())
+            arr = block.sample(rng, shape)
+            for c in sorted(self.chains):
+                if name in self.chains[c]:
+                    arr[c - 1] = self.chains[c][name].sample(rng, shape[1:])
+            values[name] = arr * self.scale
+        return StructuralErrors(**values)

@@ -1,0 +1,128 @@
+"""Compensation scoring with the exact metric names of DESIGN.md §6."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ppps_bench.axes import DRIVES, POSE_AXES, POSE_WHAT
+from ppps_bench.checks import as_batch
+from ppps_bench.simulation.cell import Cell
+
+
+@dataclass
+class Score:
+    """Metrics plus the per-pose arrays they came from (for artifacts and figures)."""
+
+    metrics: dict[str, float]
+    targets: np.ndarray  # (N, 6) trajectory, mm / deg
+    before: np.ndarray  # (N, 6) reached - target without compensation
+    after: np.ndarray  # (N, 6) reached - target with compensation
+    predicted: np.ndarray  # (N, 6) drive corrections commanded on the trajectory, mm
+    eps: np.ndarray | None = None  # (N_test, 6) |Δd_hat - Δd| on the test split, mm
+    test_predicted: np.ndarray | None = None  # (N_test, 6) Δd_hat on the test split, mm
+    test_exact: np.ndarray | None = None  # (N_test, 6) noise-free drive error there, mm
+
+
+def pose_error(
+    cell: Cell, targets: np.ndarray, correction: np.ndarray | None = None, limits: str | None = None
+) -> np.ndarray:
+    """Reached minus target (N, 6) [mm, deg] when ``IK_nom(P*) + correction`` is commanded."""
+    q = cell.nominal.inverse_kinematics(targets, limits=limits)
+    if correction is not None:
+        q = q + correction
+    return cell.fk_real(q, limits="off") - targets
+
+
+#: errors below this (mm or deg) are Newton round-off: nothing to improve
+NOTHING_TO_IMPROVE = 1e-9
+
+
+def improvement_pct(before: float, after: float) -> float:
+    """``100 (1 - after / before)``; NaN when there was nothing to improve (before ~ 0)."""
+    return float(100.0 * (1.0 - after / before)) if before > NOTHING_TO_IMPROVE else float("nan")
+
+
+def pose_metrics(before: np.ndarray, after: np.ndarray) -> dict[str, float]:
+    """Per-axis mean/max |error| before/after, improvements, mean pose and position error."""
+    out: dict[str, float] = {}
+    b, a = np.abs(before), np.abs(after)
+    for k, axis in enumerate(POSE_AXES):
+        for stat, fn in (("mean", np.mean), ("max", np.max)):
+            out[f"before/{stat}_abs_{axis}"] = float(fn(b[:, k]))
+            out[f"after/{stat}_abs_{axis}"] = float(fn(a[:, k]))
+            out[f"improvement/{stat}_{axis}_pct"] = improvement_pct(
+                out[f"before/{stat}_abs_{axis}"], out[f"after/{stat}_abs_{axis}"]
+            )
+    out["improvement/mean_pose_pct"] = float(
+        np.mean([out[f"improvement/mean_{axis}_pct"] for axis in POSE_AXES])
+    )
+    out["before/mean_position_error_mm"] = float(np.linalg.norm(before[:, :3], axis=1).mean())
+    out["after/mean_position_error_mm"] = float(np.linalg.norm(after[:, :3], axis=1).mean())
+    return out
+
+
+def prediction_metrics(
+    predicted: np.ndarray, target: np.ndarray, name: str = "eps"
+) -> tuple[dict[str, float], np.ndarray]:
+    """``eps = |Δd_hat - Δd|`` per drive: mean and max (paper §6.2, Fig. 12)."""
+    eps = np.abs(np.asarray(predicted) - np.asarray(target))
+    out = {}
+    for k, drive in enumerate(DRIVES):
+        out[f"prediction/{name}_mean_{drive}"] = float(eps[:, k].mean())
+        out[f"prediction/{name}_max_{drive}"] = float(eps[:, k].max())
+    return out, eps
+
+
+def metric_names() -> list[str]:
+    """Every metric a run logs (DESIGN.md §6), in a stable order."""
+    zero = np.zeros((2, 6))
+    names = list(pose_metrics(zero, zero))
+    names += list(prediction_metrics(zero, zero)[0])
+    names += list(prediction_metrics(zero, zero, "eps_exact")[0])
+    return [*names, "fit_seconds"]
+
+
+def evaluate_compensation(
+    cell: Cell,
+    model: Any,
+    trajectory: np.ndarray,
+    dataset: Any = None,
+    limits: str | None = None,
+) -> Score:
+    """Score ``model`` (anything with ``predict(poses) -> Δd_hat``) on ``trajectory``.
+
+    Commands ``IK_nom(P*) + Δd_hat(P*)`` on the real cell, runs its FK and compares the reached
+    pose with ``P*``; without compensation ``IK_nom(P*)`` is commanded. With a ``dataset``, the
+    prediction deviation on its test split is added, against the measured targets
+    (``prediction/eps_*``) and against the noise-free drive error (``prediction/eps_exact_*``).
+    """
+    targets, _ = as_batch(trajectory, "trajectory", POSE_WHAT)
+    before = pose_error(cell, targets, None, limits)
+    predicted = np.asarray(model.predict(targets), dtype=float)
+    if predicted.shape != targets.shape or not np.all(np.isfinite(predicted)):
+        raise ValueError(
+            f"model.predict must return finite drive errors of shape {targets.shape}, "
+            f"got shape {predicted.shape}"
+        )
+    after = pose_error(cell, targets, predicted, limits)
+    metrics = pose_metrics(before, after)
+    eps = test_predicted = test_exact = None
+    if dataset is not None:
+        test_predicted = np.asarray(model.predict(dataset.X_test), dtype=float)
+        pred_metrics, eps = prediction_metrics(test_predicted, dataset.Y_test)
+        metrics.update(pred_metrics)
+        # against the noise-free drive error at the same inputs: with a tracker, the measured
+        # targets carry the measurement noise, which no model should learn
+        test_exact = cell.drive_error(dataset.X_test)
+        metrics.update(prediction_metrics(test_predicted, test_exact, "eps_exact")[0])
+    return Score(metrics, targets, before, after, predicted, eps, test_predicted, test_exact)
+
+
+def score_compensation(
+    cell: Cell, model: Any, trajectory: np.ndarray, dataset: Any = None, limits: str | None = None
+) -> dict[str, float]:
+    """The metrics of :func:`evaluate_compensation` (DESIGN.md §6 names)."""
+    return evaluate_compensation(cell, model, trajectory, dataset, limits).metrics

@@ -1,0 +1,168 @@
+"""Every learned model: accuracy on a smooth 6 -> 6 map, determinism, params, clone, save/load."""
+
+import warnings
+
+import joblib
+import numpy as np
+import pytest
+import torch
+from sklearn.base import clone
+
+from ppps_bench.models import (
+    MODELS,
+    PSORBF,
+    WOARBF,
+    GPCompensator,
+    KinematicCalibration,
+    MLPCompensator,
+    NoCompensation,
+    Oracle,
+    PolynomialRidge,
+    RBFNetwork,
+    load_model,
+    save_model,
+)
+from synthetic import synthetic_dataset
+
+FAST = {"population_size": 10, "max_iter": 20}
+
+#: (factory, max MSE relative to predicting the training mean, stochastic in its seed)
+CASES = {
+    "rbf": (lambda s: RBFNetwork(n_centers=10, n_init=1, random_state=s), 0.95, True),
+    "rbf_greedy": (lambda s: RBFNetwork(10, centers="greedy", random_state=s), 0.5, False),
+    "woa_rbf": (lambda s: WOARBF(n_centers=8, random_state=s, **FAST), 1e-2, True),
+    "pso_rbf": (lambda s: PSORBF(n_centers=8, random_state=s, **FAST), 1e-2, True),
+    "woa_rbf_val": (
+        lambda s: WOARBF(n_centers=8, width="global", fitness="validation", random_state=s, **FAST),
+        5e-2,
+        True,
+    ),
+    "mlp": (
+        lambda s: MLPCompensator(hidden_layers=[32], max_epochs=300, batch_size=32, random_state=s),
+        5e-2,
+        True,
+    ),
+    "gp": (lambda s: GPCompensator(random_state=s), 1e-6, False),
+    "linear": (lambda s: PolynomialRidge(degree=1, alpha=0.0), 1e-3, False),
+    "poly2": (lambda s: PolynomialRidge(degree=2), 1e-6, False),
+    "calibration": (lambda s: KinematicCalibration(), 1e-12, False),
+}
+
+
+@pytest.fixture(scope="module")
+def data():
+    return synthetic_dataset(n_train=200, n_test=200, seed=1)
+
+
+@pytest.fixture(scope="module")
+def fitted(data):
+    Xtr, Ytr, *_ = data
+    out = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # GP hyperparameter bound warnings
+        for name, (make, _, _) in CASES.items():
+            out[name] = make(0).fit(Xtr, Ytr)
+    return out
+
+
+def mse(a, b):
+    return float(np.mean((np.asarray(a) - np.asarray(b)) ** 2))
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_beats_no_compensation_and_the_mean(name, data, fitted):
+    Xtr, Ytr, Xte, Yte, _ = data
+    model = fitted[name]
+    pred = model.predict(Xte)
+    assert pred.shape == Yte.shape
+    zero = mse(NoCompensation().fit(Xtr, Ytr).predict(Xte), Yte)
+    mean = mse(np.broadcast_to(Ytr.mean(0), Yte.shape), Yte)
+    assert mse(pred, Yte) < 1e-2 * zero
+    assert mse(pred, Yte) < CASES[name][1] * mean
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_same_seed_same_predictions(name, data, fitted):
+    Xtr, Ytr, Xte, *_ = data
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        again = CASES[name][0](0).fit(Xtr, Ytr)
+    np.testing.assert_array_equal(again.predict(Xte), fitted[name].predict(Xte))
+
+
+@pytest.mark.parametrize("name", [n for n, c in CASES.items() if c[2]])
+def test_other_seed_other_predictions(name, data, fitted):
+    Xtr, Ytr, Xte, *_ = data
+    other = CASES[name][0](1).fit(Xtr, Ytr)
+    assert not np.allclose(other.predict(Xte), fitted[name].predict(Xte), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_params_round_trip_and_clone(name, fitted):
+    model = fitted[name]
+    params = model.get_params()
+    rebuilt = type(model)(**params)
+    assert rebuilt.get_params() == params
+    fresh = clone(model)
+    assert fresh.get_params() == params
+    assert not hasattr(fresh, "n_features_in_")
+    with pytest.raises(Exception, match="not fitted"):
+        fresh.predict(np.zeros((2, 6)) + [0, 0, 1055, 0, 0, 0])
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_save_load_predicts_identically(name, data, fitted, tmp_path):
+    Xte = data[2]
+    model = fitted[name]
+    path = model.save(tmp_path / f"{name}.joblib")
+    for loaded in (type(model).load(path), load_model(path)):
+        assert type(loaded) is type(model)
+        assert loaded.get_params() == model.get_params()
+        np.testing.assert_array_equal(loaded.predict(Xte), model.predict(Xte))
+
+
+def test_load_of_another_class_raises(fitted, tmp_path):
+    path = fitted["woa_rbf"].save(tmp_path / "woa.joblib")
+    with pytest.raises(ValueError, match="WOARBF"):
+        RBFNetwork.load(path)
+    with pytest.raises(ValueError, match="WOARBF"):
+        PSORBF.load(path)
+    bogus = tmp_path / "bogus.joblib"
+    joblib.dump({"weights": [1, 2, 3]}, bogus)
+    with pytest.raises(ValueError, match="not a ppps_bench model file"):
+        load_model(bogus)
+
+
+def test_mlp_file_holds_a_state_dict_not_a_module(fitted, tmp_path):
+    path = fitted["mlp"].save(tmp_path / "mlp.joblib")
+    payload = joblib.load(path)
+    assert not any(isinstance(v, torch.nn.Module) for v in payload["state"].values())
+    assert isinstance(payload["state"]["module_state_dict"], bytes)
+
+
+def test_registry_names_and_defaults():
+    assert set(MODELS) == {
+        "rbf",
+        "pso_rbf",
+        "woa_rbf",
+        "mlp",
+        "gp",
+        "poly",
+        "kinematic_calibration",
+        "none",
+        "oracle",
+    }
+    assert MODELS["none"] is NoCompensation and MODELS["oracle"] is Oracle
+    for cls in MODELS.values():
+        model = cls()
+        clone(model)
+        for value in model.get_params().values():
+            assert value is None or isinstance(value, int | float | str | bool | tuple | list)
+
+
+def test_reference_models_save_and_load(data, tmp_path):
+    Xtr, Ytr, Xte, *_ = data
+    path = save_model(NoCompensation().fit(Xtr, Ytr), tmp_path / "none.joblib")
+    loaded = load_model(path)
+    assert isinstance(loaded, NoCompensation)
+    np.testing.assert_array_equal(loaded.predict(Xte), np.zeros_like(Xte))
