@@ -28,9 +28,9 @@ allowed_targets: [ppps_bench.*]
 
 hydra:
   run:
-    dir: ${paths.log_dir}/runs/${name}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${paths.log_dir}/runs/${name}/${now:%Y-%m-%d_%H-%M-%S}_${pid:}
   sweep:
-    dir: ${paths.log_dir}/multiruns/${name}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: ${paths.log_dir}/multiruns/${name}/${now:%Y-%m-%d_%H-%M-%S}_${pid:}
     subdir: ${hydra.job.num}
   job:
     chdir: false

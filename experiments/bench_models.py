@@ -2,22 +2,21 @@
 
 Usage::
 
-    python experiments/bench_models.py [--seeds 10] [--presets paper tracker]
+    python experiments/bench_models.py [--seeds 10] [--cells paper tracker]
         [--models rbf pso_rbf woa_rbf ...] [--quick] [--jobs 1]
         [--out experiments/results/models] [--replot]
 
-For every preset and seed: ``make_cell(preset, seed)``, the paper's protocol (600 poses in the
-box of the Eq. 20 trajectory + 10 %, split 500 / 100, tracker-measured inputs), fit every
-model at the paper's settings (WOA/PSO: population 50, 500 iterations, threshold 1e-5), then
-compensate the 600-pose Eq. 20 trajectory and score it with the DESIGN.md §6 metrics.
-Models are the registry's (``ppps_bench.models.MODELS``) at their defaults plus two variants:
-``woa_rbf_val`` (WOA-RBF with the fitness on an inner 20 % validation split) and ``linear``
-(``PolynomialRidge(degree=1, alpha=0)``). ``--quick`` shrinks seeds and iteration counts for a
-smoke run. ``fit_seconds`` is the wall time of ``fit`` in the worker process; with
-``--jobs 2`` two fits share the two cores.
+Every (cell, seed, model) is one run of the single pipeline
+(:func:`ppps_bench.pipeline.experiment.run_config`) on the composed config
+``cell=<cell> seed=<seed> <model overrides> tracking=off``: exactly what
+``python -m ppps_bench`` runs, with the same dataset, trajectory and limit modes. Models are the
+named configs of ``conf/model/`` plus ``woa_rbf_val`` (WOA-RBF with the fitness on an inner
+20 % validation split). ``--quick`` runs ``+experiment=smoke`` (small data, small models) on 2
+seeds. ``fit_seconds`` is the wall time of ``fit`` in the worker process; with ``--jobs 2`` two
+fits share the two cores.
 
 Writes ``models.json`` (every record plus the summary), ``models.csv`` (one row per
-preset x seed x model), ``summary.md`` (median [IQR] tables) and ``improvement.png``;
+cell x seed x model), ``summary.md`` (median [IQR] tables) and ``improvement.png``;
 ``--replot`` rebuilds the last two from ``models.json`` without fitting anything.
 """
 
@@ -35,27 +34,16 @@ from typing import Any
 
 import numpy as np
 
-PAPER_MEAN_POSE_PCT = 85.07
-PAPER_POSITION_MM = (0.173, 0.002)
-VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
-    "none": ("none", {}),
-    "rbf": ("rbf", {}),
-    "pso_rbf": ("pso_rbf", {}),
-    "woa_rbf": ("woa_rbf", {}),
-    "woa_rbf_val": ("woa_rbf", {"fitness": "validation"}),
-    "mlp": ("mlp", {}),
-    "gp": ("gp", {}),
-    "linear": ("poly", {"degree": 1, "alpha": 0.0}),
-    "poly": ("poly", {}),
-    "kinematic_calibration": ("kinematic_calibration", {}),
-    "oracle": ("oracle", {}),
-}
-QUICK = {
-    "pso_rbf": {"population_size": 10, "max_iter": 30},
-    "woa_rbf": {"population_size": 10, "max_iter": 30},
-    "mlp": {"max_epochs": 100},
-}
-SEEDED = {"rbf", "pso_rbf", "woa_rbf", "mlp", "gp"}
+from ppps_bench import paper
+from ppps_bench.config import conf_options
+
+PAPER_MEAN_POSE_PCT = paper.PAPER_RESULTS["improvement/mean_pose_pct"]
+PAPER_POSITION_MM = (
+    paper.PAPER_RESULTS["before/mean_position_error_mm"],
+    paper.PAPER_RESULTS["after/mean_position_error_mm"],
+)
+#: benchmark variants beyond the named model configs: name -> overrides
+EXTRA_VARIANTS = {"woa_rbf_val": ["model=woa_rbf", "model.fitness=validation"]}
 KEYS = (
     "improvement/mean_pose_pct",
     "after/mean_position_error_mm",
@@ -63,6 +51,11 @@ KEYS = (
     "fit_seconds",
 )
 EXTRA = ("best_fitness_", "n_iter_", "stopped_reason_", "rank_", "condition_number_")
+
+
+def variants() -> dict[str, list[str]]:
+    """Every benchmarked variant and its config overrides."""
+    return {name: [f"model={name}"] for name in conf_options("model")} | EXTRA_VARIANTS
 
 
 def limit_threads() -> None:
@@ -74,40 +67,23 @@ def limit_threads() -> None:
     torch.set_num_threads(1)
 
 
-def make_model(variant: str, seed: int, quick: bool, cell: Any) -> Any:
-    from ppps_bench.models import MODELS
-
-    name, params = VARIANTS[variant]
-    params = dict(params)
-    if name in SEEDED:
-        params["random_state"] = seed
-    if quick:
-        params.update(QUICK.get(name, {}))
-    if name == "oracle":
-        params["cell"] = cell
-    return MODELS[name](**params)
-
-
-def run_case(preset: str, seed: int, variants: list[str], quick: bool) -> list[dict[str, Any]]:
-    """All variants on one (preset, seed): records with metrics and fit time."""
-    from ppps_bench.kinematics.trajectories import paper_eq20
-    from ppps_bench.simulation import DatasetSpec, build_dataset, make_cell, score_compensation
+def run_case(cell: str, seed: int, names: list[str], quick: bool) -> list[dict[str, Any]]:
+    """All variants on one (cell, seed) through the pipeline: records with metrics and fit time."""
+    from ppps_bench.config import compose
+    from ppps_bench.pipeline.experiment import run_config
 
     warnings.simplefilter("ignore")  # Eq. 20 leaves the travel (warn mode), GP bound notes
-    cell = make_cell(preset, seed)
-    trajectory = paper_eq20(600)
-    dataset = build_dataset(cell, DatasetSpec(n=600, n_train=500), seed, trajectory)
+    table = variants()
     out = []
-    for variant in variants:
-        model = make_model(variant, seed, quick, cell)
-        t0 = time.perf_counter()
-        model.fit(dataset.X_train, dataset.Y_train)
-        fit_seconds = time.perf_counter() - t0
-        metrics = score_compensation(cell, model, trajectory, dataset, limits="off")
-        record = {"preset": preset, "seed": seed, "model": variant, "fit_seconds": fit_seconds}
-        record.update(metrics)
+    for name in names:
+        overrides = [*table[name], f"cell={cell}", f"seed={seed}", "tracking=off"]
+        if quick:
+            overrides.insert(0, "+experiment=smoke")
+        result = run_config(compose(overrides))
+        record = {"preset": cell, "seed": seed, "model": name}
+        record.update(result.score.metrics)
         for attr in EXTRA:
-            value = getattr(model, attr, None)
+            value = getattr(result.model, attr, None)
             if value is not None:
                 record[attr.rstrip("_")] = value if isinstance(value, str) else float(value)
         out.append(record)
@@ -214,8 +190,8 @@ def write_csv(records: list[dict[str, Any]], path: Path) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 per preset")
-    parser.add_argument("--presets", nargs="+", default=["paper", "tracker"])
-    parser.add_argument("--models", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    parser.add_argument("--cells", nargs="+", default=["paper", "tracker"])
+    parser.add_argument("--models", nargs="+", default=list(variants()), choices=list(variants()))
     parser.add_argument("--quick", action="store_true", help="2 seeds, short searches (smoke)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--out", type=Path, default=Path("experiments/results/models"))
@@ -229,7 +205,7 @@ def main(argv: list[str] | None = None) -> None:
         bar_plot(saved["summary"], saved["meta"]["presets"], args.out / "improvement.png")
         return
     seeds = list(range(2 if args.quick else args.seeds))
-    cases = [(p, s) for p in args.presets for s in seeds]
+    cases = [(p, s) for p in args.cells for s in seeds]
     args.out.mkdir(parents=True, exist_ok=True)
 
     from rich.progress import Progress
@@ -254,7 +230,7 @@ def main(argv: list[str] | None = None) -> None:
     summary = summarize(records)
     meta = {
         "seeds": seeds,
-        "presets": args.presets,
+        "presets": args.cells,
         "models": args.models,
         "quick": args.quick,
         "jobs": args.jobs,
@@ -266,7 +242,7 @@ def main(argv: list[str] | None = None) -> None:
     (args.out / "models.json").write_text(json.dumps(result, indent=1, default=float))
     write_csv(records, args.out / "models.csv")
     (args.out / "summary.md").write_text(markdown(summary, meta))
-    bar_plot(summary, args.presets, args.out / "improvement.png")
+    bar_plot(summary, args.cells, args.out / "improvement.png")
     print(markdown(summary, meta))
 
 

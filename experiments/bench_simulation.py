@@ -21,8 +21,11 @@ from timing import median_seconds
 
 from ppps_bench import paper
 from ppps_bench.axes import POSE_AXES
+from ppps_bench.config import compose
 from ppps_bench.kinematics.trajectories import paper_eq20
-from ppps_bench.simulation import Oracle, build_dataset, evaluate_compensation, make_cell
+from ppps_bench.models import Oracle
+from ppps_bench.pipeline.experiment import run_config
+from ppps_bench.simulation import build_dataset, evaluate_compensation, make_cell
 
 
 def main() -> None:
@@ -34,7 +37,8 @@ def main() -> None:
     warnings.simplefilter("ignore")  # Eq. 20 leaves Table 1's travel; known and documented
     console = Console()
     traj = paper_eq20()
-    results: dict = {"paper_before_mean_position_error_mm": 0.173, "presets": {}}
+    paper_before = paper.PAPER_RESULTS["before/mean_position_error_mm"]
+    results: dict = {"paper_before_mean_position_error_mm": paper_before, "presets": {}}
 
     table = Table(title=f"Uncompensated error along Eq. 20, seeds 0-{args.seeds - 1}")
     for col in ("preset", "mean pos. err. mm: mean", "median [IQR]", "paper", "oracle residual"):
@@ -42,9 +46,9 @@ def main() -> None:
     for preset in ("paper", "tracker", "compliant", "none"):
         before, axes, residual, eps = [], [], [], []
         for seed in range(args.seeds):
-            cell = make_cell(preset, seed)
-            ds = build_dataset(cell, seed=seed, trajectory=traj)
-            score = evaluate_compensation(cell, Oracle(cell), traj, ds, limits="warn")
+            # the oracle through the pipeline, on the paper protocol (dataset, Eq. 20)
+            cfg = compose([f"cell={preset}", "model=oracle", f"seed={seed}", "tracking=off"])
+            score = run_config(cfg).score
             before.append(score.metrics["before/mean_position_error_mm"])
             axes.append([score.metrics[f"before/mean_abs_{a}"] for a in POSE_AXES])
             residual.append(np.abs(score.after).max())
@@ -62,7 +66,7 @@ def main() -> None:
             preset,
             f"{np.mean(before):.4f}",
             f"{med:.4f} [{q1:.4f}, {q3:.4f}]",
-            f"{paper.PAPER_RESULTS['before/mean_position_error_mm']}",
+            f"{paper_before}",
             f"{np.max(residual):.1e}",
         )
     console.print(table)

@@ -59,16 +59,26 @@ SEED = Interval(Integral, 0, None, closed="left")
 class ParameterError(InvalidParameterError):
     """A parameter violates its declared constraint (a ``ValueError`` and a ``TypeError``).
 
-    ``param`` is the parameter's name on its owner, ``allowed`` the allowed values in words.
+    ``param`` is the parameter's name on its owner, ``allowed`` the allowed values in words;
+    ``reason``, when given, says what is wrong instead (e.g. the line of a bad file).
     """
 
-    def __init__(self, owner: str, param: str, allowed: str, value: Any) -> None:
+    def __init__(
+        self, owner: str, param: str, allowed: str, value: Any, reason: str | None = None
+    ) -> None:
         self.owner, self.param, self.allowed, self.value = owner, param, allowed, value
-        super().__init__(f"{owner}.{param} must be {allowed}, got {value!r}")
+        self.reason = reason
+        super().__init__(f"{owner}.{param}{self.describe()}")
+
+    def describe(self) -> str:
+        """What is wrong, to append to the parameter's name."""
+        return f": {self.reason}" if self.reason else f" must be {self.allowed}, got {self.value!r}"
 
     def within(self, owner: str, prefix: str) -> ParameterError:
         """The same error seen from ``owner``, whose parameter ``prefix`` holds the offender."""
-        return ParameterError(owner, f"{prefix}.{self.param}", self.allowed, self.value)
+        return ParameterError(
+            owner, f"{prefix}.{self.param}", self.allowed, self.value, self.reason
+        )
 
 
 def one_of(*options: str) -> StrOptions:

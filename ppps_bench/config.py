@@ -80,6 +80,8 @@ if not OmegaConf.has_resolver("default"):
     OmegaConf.register_resolver("default", _default_resolver)
 if not OmegaConf.has_resolver("cwd"):
     OmegaConf.register_resolver("cwd", os.getcwd)
+if not OmegaConf.has_resolver("pid"):
+    OmegaConf.register_resolver("pid", os.getpid, use_cache=True)
 
 
 def conf_options(group: str) -> list[str]:
@@ -118,6 +120,11 @@ def compose_group(group: str, name: str, overrides: Sequence[str] = ()) -> DictC
     node = OmegaConf.select(cfg, group.replace("/", "."))
     assert isinstance(node, DictConfig)
     return node
+
+
+def default_tracking_uri() -> str:
+    """``tracking.uri`` of the default config: where the CLI logs runs from this directory."""
+    return str(OmegaConf.select(compose(), "tracking.uri"))
 
 
 def build(config: Any, allowed: Sequence[str] = ("ppps_bench.*",), **kwargs: Any) -> Any:

@@ -3,7 +3,7 @@
 # python -m ppps_bench -m +experiment=woa_rbf +hparams_search=woa_rbf_optuna
 # choose the sampler: hydra/sweeper/sampler=woa | pso | tpe | cmaes | random
 defaults:
-  - override /hydra/sweeper: optuna
+  - override /hydra/sweeper: ppps_optuna
   - override /hydra/sweeper/sampler: tpe
 
 optimized_metric: improvement/mean_pose_pct

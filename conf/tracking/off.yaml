@@ -1,4 +1,6 @@
+# No tracking: nothing is logged to MLflow (the run still writes its outputs/ folder).
 enabled: false
 uri: null
 artifact_location: null
-experiment_name: ppps-bench
+experiment_name: ${name}
+telemetry: false

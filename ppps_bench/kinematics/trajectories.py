@@ -12,7 +12,7 @@ import numpy as np
 from ppps_bench import paper
 from ppps_bench.axes import POSE_AXES, POSE_WHAT
 from ppps_bench.checks import Interval, ParameterError, as_batch, one_of, validate
-from ppps_bench.csv_io import read_columns
+from ppps_bench.csv_io import FileFormatError, read_columns
 from ppps_bench.kinematics.workspace import LIMIT_MODES
 
 
@@ -110,7 +110,12 @@ class TrajectorySpec:
         if self.kind == "csv" and not self.path:
             raise ParameterError(type(self).__name__, "path", "a CSV file when kind is 'csv'", None)
         if self.kind == "csv":
-            load_csv(self.path)  # type: ignore[arg-type]  # a bad file fails here, before any work
+            try:  # a bad file fails here, before any work
+                load_csv(self.path)  # type: ignore[arg-type]
+            except FileFormatError as exc:
+                raise ParameterError(
+                    type(self).__name__, "path", "a trajectory CSV", self.path, str(exc)
+                ) from None
 
     def poses(self, mechanism: object) -> np.ndarray:
         """The trajectory (n, 6) [mm, deg] for ``mechanism`` (its home height and travel)."""

@@ -1,10 +1,31 @@
 """Compensation models: each predicts the drive error Δd (N, 6) mm from poses (N, 6) [mm, deg].
 
-:data:`MODELS` maps the config names to the classes; :func:`load_model` reloads any saved
-model (``model.save(path)``) without knowing its class.
+The model protocol (what the pipeline, :mod:`ppps_bench.simulation.scoring` and the reports
+rely on). A model is any class with
+
+* ``fit(X, Y) -> self`` on poses X (N, 6) ``[x, y, z mm, alpha, beta, gamma deg]`` and drive
+  errors Y (N, 6) ``[dx1, dy1, dy2, dz1, dz2, dz3]`` mm (DESIGN.md §5), and
+* ``predict(X) -> (N, 6)`` drive errors in mm;
+
+and optionally
+
+* ``required_samples() -> int``: the fewest training poses ``fit`` accepts with the current
+  parameters (the pipeline refuses a smaller ``dataset.n_train`` before any work);
+* ``_parameter_constraints``: scikit-learn style declarations of the constructor parameters
+  (:mod:`ppps_bench.checks`), checked by the pipeline before any work and by scikit-learn's
+  own ``_validate_params`` in ``fit``;
+* ``save(path)``: persistence, reloaded by :func:`load_model` without knowing the class;
+* ``convergence_``: the best fitness per iteration of a search (paper Fig. 11).
+
+The models here are scikit-learn regressors (:class:`Compensator`) with a display name
+``label``. The generic ones (RBF, PSO-/WOA-RBF, MLP, GP, polynomial ridge, no compensation)
+accept any (n_samples, n_features) X and 1-D or 2-D targets; the physical ones (kinematic
+calibration, oracle) need poses and declare it with the tag ``input_tags.poses``.
+The named configs ``conf/model/*.yaml`` are the registry
+(``ppps_bench.config.conf_options("model")``).
 """
 
-from ppps_bench.models.base import Compensator
+from ppps_bench.models.base import Compensator, PoseInputTags
 from ppps_bench.models.calibration import KinematicCalibration
 from ppps_bench.models.gp import GPCompensator
 from ppps_bench.models.metaheuristic_rbf import PSORBF, WOARBF, MetaheuristicRBF
@@ -14,20 +35,7 @@ from ppps_bench.models.poly import PolynomialRidge
 from ppps_bench.models.rbf import RBFNetwork
 from ppps_bench.models.reference import NoCompensation, Oracle
 
-MODELS: dict[str, type] = {
-    "rbf": RBFNetwork,
-    "pso_rbf": PSORBF,
-    "woa_rbf": WOARBF,
-    "mlp": MLPCompensator,
-    "gp": GPCompensator,
-    "poly": PolynomialRidge,
-    "kinematic_calibration": KinematicCalibration,
-    "none": NoCompensation,
-    "oracle": Oracle,
-}
-
 __all__ = [
-    "MODELS",
     "PSORBF",
     "WOARBF",
     "Compensator",
@@ -38,6 +46,7 @@ __all__ = [
     "NoCompensation",
     "Oracle",
     "PolynomialRidge",
+    "PoseInputTags",
     "RBFNetwork",
     "load_model",
     "save_model",

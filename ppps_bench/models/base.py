@@ -1,45 +1,129 @@
-"""Common base of the learned compensation models: validation, standardization, persistence."""
+"""Common base of the compensation models: scikit-learn validation and tags, standardization,
+fitted-state checks and persistence.
+
+Every model is a scikit-learn regressor: its constructor stores its arguments unchanged,
+``_parameter_constraints`` declares them (checked by scikit-learn's own ``_validate_params``
+at the start of ``fit``, and by the pipeline before any work), ``fit`` validates the data with
+:func:`sklearn.utils.validation.validate_data` and the fitted state ends in ``_``.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Self
+from typing import Any, ClassVar, Self
 
 import numpy as np
-from sklearn.base import BaseEstimator, RegressorMixin
-from sklearn.exceptions import NotFittedError
+from sklearn.base import BaseEstimator, MultiOutputMixin, RegressorMixin
+from sklearn.utils import InputTags, Tags
+from sklearn.utils.validation import check_is_fitted, validate_data
 
+from ppps_bench.axes import DRIVE_WHAT, POSE_WHAT
 from ppps_bench.models._scaling import Standardizer
+from ppps_bench.models._state import check_int, check_scaler, require
 from ppps_bench.models.persistence import load_model, save_model
-from ppps_bench.models.reference import check_xy
 
 
-class Compensator(RegressorMixin, BaseEstimator):
-    """A scikit-learn regressor from poses X (N, 6) [mm, deg] to drive errors Y (N, 6) mm.
+def check_positive_range(name: str, value: Any) -> tuple[float, float]:
+    """``value`` as ``(low, high)`` with ``0 < low < high < inf``, else ``ValueError``."""
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pair (low, high) of numbers, got {value!r}") from None
+    if not 0 < lo < hi < np.inf:
+        raise ValueError(f"{name} must be (low, high) with 0 < low < high, got {value!r}")
+    return lo, hi
+
+
+@dataclass(slots=True)
+class PoseInputTags(InputTags):
+    """scikit-learn's input tags plus ``poses``.
+
+    ``poses=True``: X must be poses (N, 6) [x, y, z mm, alpha, beta, gamma deg] and Y drive
+    errors (N, 6) mm; ``False``: any (n_samples, n_features) X, any 1-D or 2-D numeric Y.
+    """
+
+    poses: bool = False
+
+
+class Compensator(MultiOutputMixin, RegressorMixin, BaseEstimator):
+    """A scikit-learn regressor; in this project from poses X (N, 6) to drive errors Y (N, 6).
 
     Subclasses implement ``_fit_standardized(Z, U)`` and ``_predict_standardized(Z)`` on
     ``Z = (X - mean) / std`` and ``U = (Y - mean) / std`` (column-wise, training statistics,
-    stored as ``x_scaler_`` and ``y_scaler_``), or override ``fit``/``predict`` entirely.
+    stored as ``x_scaler_`` and ``y_scaler_``; ``U`` is always 2-D, ``predict`` returns the
+    shape of the training Y), or override ``fit``/``predict`` entirely.
     """
 
-    def _validate_params(self) -> None:
-        """Raise ``ValueError`` naming a bad constructor argument (default: nothing to check)."""
+    #: display name in reports and tables
+    label: ClassVar[str]
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {}
+
+    def __sklearn_tags__(self) -> Tags:
+        tags = super().__sklearn_tags__()
+        base = tags.input_tags
+        tags.input_tags = PoseInputTags(**{f.name: getattr(base, f.name) for f in fields(base)})
+        return tags
+
+    def required_samples(self) -> int:
+        """The fewest training samples ``fit`` accepts with the current parameters."""
+        return 1
+
+    def _sample_params(self) -> tuple[str, ...]:
+        """The parameters that set :meth:`required_samples`, named when fit refuses."""
+        return ()
+
+    def _check_parameter_values(self) -> None:
+        """Checks beyond one declared constraint per parameter (combinations, pairs, list
+        items), run in ``fit`` after ``_validate_params``; raise ``ValueError`` naming it."""
+
+    def _validated_training_data(self, X: Any, Y: Any) -> tuple[np.ndarray, np.ndarray]:
+        """``(X, Y)`` as float arrays after scikit-learn's checks, the pose tag and the size."""
+        X, Y = validate_data(self, X, Y, dtype=np.float64, multi_output=True, y_numeric=True)
+        Y = np.asarray(Y, dtype=np.float64)
+        name = type(self).__name__
+        if self.__sklearn_tags__().input_tags.poses:
+            if X.shape[1] != 6:
+                raise ValueError(
+                    f"X (poses) must have shape (N, 6) {POSE_WHAT} for {name}, got shape {X.shape}"
+                )
+            if Y.ndim != 2 or Y.shape[1] != 6:
+                raise ValueError(
+                    f"Y (drive errors) must have shape (N, 6) {DRIVE_WHAT} for {name}, got shape "
+                    f"{Y.shape}"
+                )
+        need = self.required_samples()
+        if X.shape[0] < need:
+            given = ", ".join(f"{p}={getattr(self, p)!r}" for p in self._sample_params())
+            raise ValueError(
+                f"{name}({given}) needs at least {need} training samples, got "
+                f"n_samples={X.shape[0]}"
+            )
+        return X, Y
+
+    def _validated_input(self, X: Any) -> np.ndarray:
+        """``X`` of a fitted model as a float array with the fitted number of features."""
+        check_is_fitted(self)
+        return validate_data(self, X, dtype=np.float64, reset=False)
 
     def fit(self, X: Any, Y: Any) -> Self:
-        """Validate, standardize, fit on ``(Z, U)``."""
-        Xa, Ya = check_xy(X, Y)
+        """Validate parameters and data, standardize, fit on ``(Z, U)``."""
         self._validate_params()
-        self.x_scaler_ = Standardizer.fit(Xa)
-        self.y_scaler_ = Standardizer.fit(Ya)
-        self.n_features_in_ = Xa.shape[1]
-        self._fit_standardized(self.x_scaler_.transform(Xa), self.y_scaler_.transform(Ya))
+        self._check_parameter_values()
+        X, Y = self._validated_training_data(X, Y)
+        self.x_scaler_ = Standardizer.fit(X)
+        self.y_scaler_ = Standardizer.fit(Y)
+        U = self.y_scaler_.transform(Y).reshape(len(Y), -1)
+        self._fit_standardized(self.x_scaler_.transform(X), U)
         return self
 
     def predict(self, X: Any) -> np.ndarray:
-        """Predicted drive errors (N, 6) mm."""
-        self._check_fitted()
-        Xa, _ = check_xy(X)
-        return self.y_scaler_.inverse(self._predict_standardized(self.x_scaler_.transform(Xa)))
+        """Predicted targets, (n_samples, n_targets) (here drive errors (N, 6) mm)."""
+        X = self._validated_input(X)
+        U = self._predict_standardized(self.x_scaler_.transform(X))
+        shape = np.shape(self.y_scaler_.mean)
+        return self.y_scaler_.inverse(U.reshape(len(X), *shape))
 
     def _fit_standardized(self, Z: np.ndarray, U: np.ndarray) -> None:
         raise NotImplementedError
@@ -47,9 +131,44 @@ class Compensator(RegressorMixin, BaseEstimator):
     def _predict_standardized(self, Z: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "n_features_in_"):
-            raise NotFittedError(f"{type(self).__name__} is not fitted yet: call fit(X, Y) first")
+    @staticmethod
+    def _n_outputs(state: Mapping[str, Any]) -> int:
+        """Targets per sample of a fitted state with a checked ``y_scaler_``."""
+        return int(np.size(state["y_scaler_"].mean))
+
+    def _check_n_features(self, state: Mapping[str, Any]) -> int:
+        """``n_features_in_`` of ``state``: an int >= 1, and 6 for a pose model."""
+        require(state, ("n_features_in_",))
+        d = check_int(state, "n_features_in_")
+        if self.__sklearn_tags__().input_tags.poses and d != 6:
+            raise ValueError(f"n_features_in_ must be 6 (poses) for {type(self).__name__}, got {d}")
+        return d
+
+    def _check_state(self, state: Mapping[str, Any]) -> None:
+        """Raise ``ValueError`` naming the first fitted attribute this model cannot use.
+
+        Called on a non-empty state read from a file before it is set. Here: the input size
+        and the two scalers; subclasses add their own arrays (shapes consistent with the
+        inputs, the outputs and the parameters).
+        """
+        d = self._check_n_features(state)
+        require(state, ("x_scaler_", "y_scaler_"))
+        check_scaler(state, "x_scaler_", (d,))
+        check_scaler(state, "y_scaler_", None)
+
+    def _get_state(self) -> dict[str, Any]:
+        """The fitted attributes (public names ending in ``_``), what :meth:`save` writes."""
+        return {k: v for k, v in vars(self).items() if k.endswith("_") and not k.startswith("_")}
+
+    def _set_state(self, state: Mapping[str, Any]) -> None:
+        """Check ``state`` (unless empty: an unfitted model) and set its attributes."""
+        bad = [k for k in state if not (isinstance(k, str) and k.endswith("_")) or k[0] == "_"]
+        if bad:
+            raise ValueError(f"{bad[0]!r} is not the name of a fitted attribute")
+        if state:
+            self._check_state(state)
+        for key, value in state.items():
+            setattr(self, key, value)
 
     def save(self, path: str | Path) -> Path:
         """Write params and fitted state to ``path`` (joblib; see :mod:`.persistence`)."""

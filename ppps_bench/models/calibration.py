@@ -20,16 +20,20 @@ Prediction: ``IK_ê(P) - IK_nom(P)``.
 
 from __future__ import annotations
 
-from typing import Any, Self
+from collections.abc import Mapping
+from numbers import Real
+from typing import Any, ClassVar, Self
 
 import numpy as np
 from scipy.optimize import least_squares
+from sklearn.utils import Tags
+from sklearn.utils.validation import check_is_fitted
 
+from ppps_bench.checks import FRACTION, POSITIVE_INT, Interval
 from ppps_bench.kinematics.mechanism import Mechanism
 from ppps_bench.kinematics.structural_errors import N_ERRORS
-from ppps_bench.models._checks import check_float, check_int
+from ppps_bench.models._state import check_arrays, check_int, require
 from ppps_bench.models.base import Compensator
-from ppps_bench.models.reference import check_xy
 
 
 def identifiable_basis(J0: np.ndarray, rtol: float) -> tuple[np.ndarray, np.ndarray, int]:
@@ -59,7 +63,16 @@ class KinematicCalibration(Compensator):
     part, column-scaled), ``singular_values_``, ``basis_`` (72, rank), ``nominal_``,
     ``residual_rms_`` (mm, training drives), ``n_evals_``, ``lm_status_``.
     No standardization: the physical model has its own units and the column scaling above.
+    Poses only (tag ``input_tags.poses``): X (N, 6) poses, Y (N, 6) drive errors.
     """
+
+    label: ClassVar[str] = "kinematic calibration"
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "mechanism": [Mechanism, None],
+        "rtol": [FRACTION],
+        "max_nfev": [POSITIVE_INT],
+        "tol": [Interval(Real, float(np.finfo(float).eps), None, closed="left")],
+    }
 
     def __init__(
         self,
@@ -73,19 +86,16 @@ class KinematicCalibration(Compensator):
         self.max_nfev = max_nfev
         self.tol = tol
 
-    def _validate_params(self) -> None:
-        if self.mechanism is not None and not isinstance(self.mechanism, Mechanism):
-            raise ValueError(f"mechanism must be a Mechanism or None, got {self.mechanism!r}")
-        rtol = check_float("rtol", self.rtol, 0.0, strict=True)
-        if rtol >= 1.0:
-            raise ValueError(f"rtol must be in (0, 1), got {rtol}")
-        check_int("max_nfev", self.max_nfev, 1)
-        check_float("tol", self.tol, np.finfo(float).eps)
+    def __sklearn_tags__(self) -> Tags:
+        tags = super().__sklearn_tags__()
+        tags.input_tags.poses = True
+        tags.target_tags.single_output = False
+        return tags
 
     def fit(self, X: Any, Y: Any) -> Self:
         """Identify ``errors_`` from poses X (N, 6) [mm, deg] and drive errors Y (N, 6) mm."""
-        Xa, Ya = check_xy(X, Y)
         self._validate_params()
+        Xa, Ya = self._validated_training_data(X, Y)
         nominal = (self.mechanism or Mechanism.paper()).nominal
         q = (Ya + nominal.inverse_kinematics(Xa, limits="off")).ravel()
         J0 = nominal.drive_error_jacobian(Xa).reshape(-1, N_ERRORS)
@@ -121,19 +131,27 @@ class KinematicCalibration(Compensator):
         self.residual_rms_ = float(np.sqrt(np.mean(sol.fun**2)))
         self.n_evals_ = int(sol.nfev)
         self.lm_status_ = int(sol.status)
-        self.n_features_in_ = Xa.shape[1]
         return self
 
     @property
     def identified_mechanism_(self) -> Mechanism:
         """The nominal mechanism with the identified errors."""
-        self._check_fitted()
+        check_is_fitted(self)
         return self.nominal_.with_errors(self.errors_)
 
     def predict(self, X: Any) -> np.ndarray:
         """``IK_ê(X) - IK_nom(X)`` (N, 6) mm."""
-        self._check_fitted()
-        Xa, _ = check_xy(X)
+        Xa = self._validated_input(X)
         return self.identified_mechanism_.inverse_kinematics(
             Xa, limits="off"
         ) - self.nominal_.inverse_kinematics(Xa, limits="off")
+
+    def _check_state(self, state: Mapping[str, Any]) -> None:
+        self._check_n_features(state)
+        require(state, ("nominal_",))
+        nominal = state["nominal_"]
+        if not isinstance(nominal, Mechanism):
+            raise ValueError(f"nominal_ must be a Mechanism, got {type(nominal).__name__}")
+        rank = check_int(state, "rank_")
+        shapes = {"errors_": (N_ERRORS,), "basis_": (N_ERRORS, rank), "singular_values_": ("k",)}
+        check_arrays(state, shapes)

@@ -11,22 +11,18 @@ marginal likelihood summed over outputs, scikit-learn's multi-target GPR);
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from functools import partial
+from numbers import Integral
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.optimize import minimize
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, Matern, WhiteKernel
 
-from ppps_bench.models._checks import (
-    check_choice,
-    check_float,
-    check_int,
-    check_positive_range,
-    check_seed,
-)
-from ppps_bench.models.base import Compensator
+from ppps_bench.checks import POSITIVE, POSITIVE_INT, SEED, Interval, one_of
+from ppps_bench.models.base import Compensator, check_positive_range
 
 KERNELS = ("rbf", "matern")
 MULTI_OUTPUT = ("shared", "per_output")
@@ -65,8 +61,21 @@ class GPCompensator(Compensator):
             ~0.1-0.5 s at n = 500; noisy data needs ~100).
         random_state: int seed of the restarts.
 
-    Fitted: ``gps_`` (list of one or six fitted ``GaussianProcessRegressor``).
+    Fitted: ``gps_`` (list of one fitted ``GaussianProcessRegressor``, or one per output).
     """
+
+    label: ClassVar[str] = "GP"
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "kernel": [one_of(*KERNELS)],
+        "nu": [POSITIVE],
+        "multi_output": [one_of(*MULTI_OUTPUT)],
+        "length_scale_bounds": ["array-like"],  # pairs (low, high), 0 < low < high: in fit
+        "noise_level": [POSITIVE],
+        "noise_bounds": ["array-like"],
+        "n_restarts_optimizer": [Interval(Integral, 0, None, closed="left")],
+        "max_opt_iter": [POSITIVE_INT],
+        "random_state": [SEED],
+    }
 
     def __init__(
         self,
@@ -90,16 +99,9 @@ class GPCompensator(Compensator):
         self.max_opt_iter = max_opt_iter
         self.random_state = random_state
 
-    def _validate_params(self) -> None:
-        check_choice("kernel", self.kernel, KERNELS)
-        check_float("nu", self.nu, 0.0, strict=True)
-        check_choice("multi_output", self.multi_output, MULTI_OUTPUT)
+    def _check_parameter_values(self) -> None:
         check_positive_range("length_scale_bounds", self.length_scale_bounds)
         check_positive_range("noise_bounds", self.noise_bounds)
-        check_float("noise_level", self.noise_level, 0.0, strict=True)
-        check_int("n_restarts_optimizer", self.n_restarts_optimizer, 0)
-        check_int("max_opt_iter", self.max_opt_iter, 1)
-        check_seed("random_state", self.random_state)
 
     def make_kernel(self, n_features: int = 6) -> Kernel:
         """The unfitted kernel (module doc)."""
@@ -113,9 +115,9 @@ class GPCompensator(Compensator):
             self.noise_level, tuple(self.noise_bounds)
         )
 
-    def _gpr(self) -> GaussianProcessRegressor:
+    def _gpr(self, n_features: int) -> GaussianProcessRegressor:
         return GaussianProcessRegressor(
-            self.make_kernel(),
+            self.make_kernel(n_features),
             optimizer=partial(lbfgs, max_iter=self.max_opt_iter),
             normalize_y=False,
             n_restarts_optimizer=self.n_restarts_optimizer,
@@ -123,12 +125,28 @@ class GPCompensator(Compensator):
         )
 
     def _fit_standardized(self, Z: np.ndarray, U: np.ndarray) -> None:
+        d = Z.shape[1]
         if self.multi_output == "shared":
-            self.gps_ = [self._gpr().fit(Z, U)]
+            self.gps_ = [self._gpr(d).fit(Z, U)]
         else:
-            self.gps_ = [self._gpr().fit(Z, U[:, j]) for j in range(U.shape[1])]
+            self.gps_ = [self._gpr(d).fit(Z, U[:, j]) for j in range(U.shape[1])]
 
     def _predict_standardized(self, Z: np.ndarray) -> np.ndarray:
         if len(self.gps_) == 1:
             return self.gps_[0].predict(Z)
         return np.column_stack([gp.predict(Z) for gp in self.gps_])
+
+    def _check_state(self, state: Mapping[str, Any]) -> None:
+        super()._check_state(state)
+        d, m = state["n_features_in_"], self._n_outputs(state)
+        gps = state.get("gps_")
+        n = 1 if self.multi_output == "shared" else m
+        if not isinstance(gps, list) or len(gps) != n:
+            raise ValueError(f"gps_ must be a list of {n} fitted GaussianProcessRegressor")
+        for gp in gps:
+            fitted = getattr(gp, "X_train_", None)
+            if not isinstance(gp, GaussianProcessRegressor) or np.shape(fitted)[1:] != (d,):
+                raise ValueError(f"gps_ must hold GaussianProcessRegressor fitted on {d} features")
+            outputs = int(np.prod(np.shape(gp.y_train_)[1:]))
+            if outputs != m // n:
+                raise ValueError(f"gps_ regressors have {outputs} output(s), expected {m // n}")

@@ -29,24 +29,19 @@ from typing import Any, ClassVar
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from ppps_bench.models._checks import (
-    check_choice,
-    check_float,
-    check_fraction,
-    check_int,
-    check_positive_range,
-    check_seed,
+from ppps_bench.checks import (
+    FRACTION,
+    NON_NEGATIVE,
+    POSITIVE,
+    POSITIVE_INT,
+    SEED,
+    ParameterError,
+    one_of,
 )
-from ppps_bench.models._scaling import validation_split
-from ppps_bench.models.base import Compensator
-from ppps_bench.models.rbf import (
-    check_rbf_size,
-    diameter,
-    gaussian_design,
-    haykin_width,
-    rbf_predict,
-    ridge_weights,
-)
+from ppps_bench.models._scaling import min_samples_for_split, validation_split
+from ppps_bench.models._state import check_arrays, check_int
+from ppps_bench.models.base import check_positive_range
+from ppps_bench.models.rbf import RBFBase, diameter, gaussian_design, haykin_width, ridge_weights
 from ppps_bench.optim import PSO, WOA, PopulationOptimizer
 
 WIDTH_MODES = ("global", "per_unit")
@@ -124,7 +119,7 @@ def population_fitness(
     return (resid * resid).mean(axis=(-2, -1))
 
 
-class MetaheuristicRBF(Compensator):
+class MetaheuristicRBF(RBFBase):
     """RBF network with centres and widths optimized by ``optimizer`` (module doc).
 
     Args:
@@ -143,10 +138,27 @@ class MetaheuristicRBF(Compensator):
 
     Fitted: ``centers_``, ``sigma_``, ``weights_`` as in :class:`~.rbf.RBFNetwork`;
     ``convergence_`` (best fitness after each iteration, paper Fig. 11), ``best_fitness_``,
-    ``n_evals_``, ``n_iter_``, ``stopped_reason_``.
+    ``n_evals_``, ``n_iter_``, ``stopped_reason_``, ``search_dim_``.
+    Needs ``n_centers`` training samples, or with ``fitness="validation"`` enough that the
+    inner fit split keeps ``n_centers`` (:meth:`required_samples`).
     """
 
     optimizer_class: ClassVar[type[PopulationOptimizer]]
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "n_centers": [POSITIVE_INT],
+        "width": [one_of(*WIDTH_MODES)],
+        "fitness": [one_of(*FITNESS_MODES)],
+        "validation_fraction": [FRACTION],
+        "paper_literal": ["boolean"],
+        "population_size": [POSITIVE_INT],
+        "max_iter": [POSITIVE_INT],
+        "tol": [NON_NEGATIVE, None],
+        "ridge": [POSITIVE],
+        "width_range": ["array-like"],  # a pair (low, high), 0 < low < high: checked in fit
+        "weight_bound": [POSITIVE],
+        "optimizer_options": [dict, None],
+        "random_state": [SEED],
+    }
 
     def __init__(
         self,
@@ -161,7 +173,7 @@ class MetaheuristicRBF(Compensator):
         ridge: float = 1e-8,
         width_range: tuple[float, float] = (0.1, 10.0),
         weight_bound: float = 10.0,
-        optimizer_options: Mapping[str, Any] | None = None,
+        optimizer_options: dict[str, Any] | None = None,
         random_state: int = 0,
     ) -> None:
         self.n_centers = n_centers
@@ -178,27 +190,35 @@ class MetaheuristicRBF(Compensator):
         self.optimizer_options = optimizer_options
         self.random_state = random_state
 
-    def _validate_params(self) -> None:
-        check_choice("width", self.width, WIDTH_MODES)
-        check_choice("fitness", self.fitness, FITNESS_MODES)
-        check_fraction("validation_fraction", self.validation_fraction)
-        if not isinstance(self.paper_literal, bool | np.bool_):
-            raise ValueError(f"paper_literal must be a bool, got {self.paper_literal!r}")
+    def required_samples(self) -> int:
+        """``n_centers``; with ``fitness="validation"`` the inner fit split must keep as many."""
+        k = int(self.n_centers)
+        if self.fitness == "validation":
+            return min_samples_for_split(self.validation_fraction, k)
+        return k
+
+    def _sample_params(self) -> tuple[str, ...]:
+        if self.fitness == "validation":
+            return ("n_centers", "fitness", "validation_fraction")
+        return ("n_centers",)
+
+    def _check_parameter_values(self) -> None:
+        """The combination paper_literal/fitness, the width_range pair, the optimizer options."""
         if self.paper_literal and self.fitness == "validation":
             raise ValueError(
                 "fitness='validation' needs least-squares weights: it cannot be combined with "
                 "paper_literal=True"
             )
-        check_int("population_size", self.population_size, 1)
-        check_int("max_iter", self.max_iter, 1)
-        if self.tol is not None:
-            check_float("tol", self.tol, 0.0)
-        check_float("ridge", self.ridge, 0.0, strict=True)
         check_positive_range("width_range", self.width_range)
-        check_float("weight_bound", self.weight_bound, 0.0, strict=True)
-        if self.optimizer_options is not None and not isinstance(self.optimizer_options, Mapping):
-            raise ValueError(f"optimizer_options must be a dict, got {self.optimizer_options!r}")
-        check_seed("random_state", self.random_state)
+        try:
+            self.make_optimizer()  # unknown option names fail here, bad values at the latest
+        except ParameterError:  # when the search starts
+            raise
+        except TypeError as exc:
+            raise ValueError(
+                f"optimizer_options={self.optimizer_options!r} do not fit "
+                f"{self.optimizer_class.__name__}: {exc}"
+            ) from None
 
     def make_optimizer(self) -> PopulationOptimizer:
         """The configured optimizer instance (seeded with ``random_state``)."""
@@ -208,7 +228,7 @@ class MetaheuristicRBF(Compensator):
         )
 
     def _fit_standardized(self, Z: np.ndarray, U: np.ndarray) -> None:
-        k = check_rbf_size(self.n_centers, Z.shape[0])
+        k = int(self.n_centers)
         layout = SearchLayout(
             k, Z.shape[1], U.shape[1], self.width == "per_unit", self.paper_literal
         )
@@ -216,7 +236,6 @@ class MetaheuristicRBF(Compensator):
             fit_idx, val_idx = validation_split(
                 Z.shape[0], self.validation_fraction, self.random_state
             )
-            check_rbf_size(k, fit_idx.size)
             data = (Z[fit_idx], U[fit_idx], self.ridge, Z[val_idx], U[val_idx])
         else:
             data = (Z, U, self.ridge)
@@ -238,17 +257,32 @@ class MetaheuristicRBF(Compensator):
         self.n_iter_ = res.n_iter
         self.stopped_reason_ = res.stopped_reason
 
-    def _predict_standardized(self, Z: np.ndarray) -> np.ndarray:
-        return rbf_predict(Z, self.centers_, self.sigma_, self.weights_)
+    def _check_state(self, state: Mapping[str, Any]) -> None:
+        super()._check_state(state)
+        check_arrays(state, {"convergence_": ("n_iter",)}, {"n_iter": check_int(state, "n_iter_")})
+        expected = SearchLayout(
+            len(state["centers_"]),
+            state["n_features_in_"],
+            self._n_outputs(state),
+            self.width == "per_unit",
+            self.paper_literal,
+        ).size
+        if state.get("search_dim_") != expected:
+            raise ValueError(
+                f"search_dim_ is {state.get('search_dim_')!r}, expected {expected} for these "
+                "centres and width/paper_literal parameters"
+            )
 
 
 class PSORBF(MetaheuristicRBF):
     """PSO-RBF: centres and widths searched by :class:`ppps_bench.optim.PSO` (paper §6)."""
 
+    label: ClassVar[str] = "PSO-RBF"
     optimizer_class = PSO
 
 
 class WOARBF(MetaheuristicRBF):
     """WOA-RBF, the paper's model: centres and widths searched by :class:`ppps_bench.optim.WOA`."""
 
+    label: ClassVar[str] = "WOA-RBF"
     optimizer_class = WOA

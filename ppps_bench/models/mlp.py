@@ -11,21 +11,17 @@ thread (set and restored around ``fit``).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from typing import Any
+from numbers import Integral
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
 
-from ppps_bench.models._checks import (
-    check_choice,
-    check_float,
-    check_fraction,
-    check_int,
-    check_seed,
-)
-from ppps_bench.models._scaling import validation_split
+from ppps_bench.checks import FRACTION, NON_NEGATIVE, POSITIVE, POSITIVE_INT, SEED, one_of
+from ppps_bench.models._scaling import min_samples_for_split, validation_split
+from ppps_bench.models._state import check_arrays, check_int
 from ppps_bench.models.base import Compensator
 from ppps_bench.models.persistence import load_torch_state, torch_state_bytes
 from ppps_bench.progress import report
@@ -89,7 +85,23 @@ class MLPCompensator(Compensator):
 
     Fitted: ``loss_curve_`` (training MSE per epoch, standardized), ``validation_curve_``,
     ``best_epoch_``, ``n_epochs_``, and the network ``module_`` (saved as a state dict).
+    With early stopping it needs enough samples to keep one for training
+    (:meth:`required_samples`).
     """
+
+    label: ClassVar[str] = "MLP"
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "hidden_layers": ["array-like"],  # of ints >= 1: checked in fit
+        "activation": [one_of(*ACTIVATIONS)],
+        "learning_rate": [POSITIVE],
+        "weight_decay": [NON_NEGATIVE],
+        "max_epochs": [POSITIVE_INT],
+        "batch_size": [POSITIVE_INT, None],
+        "early_stopping": ["boolean"],
+        "validation_fraction": [FRACTION],
+        "patience": [POSITIVE_INT],
+        "random_state": [SEED],
+    }
 
     def __init__(
         self,
@@ -116,27 +128,23 @@ class MLPCompensator(Compensator):
         self.random_state = random_state
 
     def _hidden(self) -> list[int]:
-        try:
-            layers = list(self.hidden_layers)
-        except TypeError:
+        """``hidden_layers`` as a list of ints, ``ValueError`` unless each is an int >= 1."""
+        layers = list(self.hidden_layers)
+        if not all(isinstance(h, Integral) and not isinstance(h, bool) and h >= 1 for h in layers):
             raise ValueError(
-                f"hidden_layers must be a list of ints, got {self.hidden_layers!r}"
-            ) from None
-        return [check_int("hidden_layers", h, 1) for h in layers]
+                f"hidden_layers must be a list of ints >= 1, got {self.hidden_layers!r}"
+            )
+        return [int(h) for h in layers]
 
-    def _validate_params(self) -> None:
+    def _check_parameter_values(self) -> None:
         self._hidden()
-        check_choice("activation", self.activation, ACTIVATIONS)
-        check_float("learning_rate", self.learning_rate, 0.0, strict=True)
-        check_float("weight_decay", self.weight_decay, 0.0)
-        check_int("max_epochs", self.max_epochs, 1)
-        if self.batch_size is not None:
-            check_int("batch_size", self.batch_size, 1)
-        if not isinstance(self.early_stopping, bool | np.bool_):
-            raise ValueError(f"early_stopping must be a bool, got {self.early_stopping!r}")
-        check_fraction("validation_fraction", self.validation_fraction)
-        check_int("patience", self.patience, 1)
-        check_seed("random_state", self.random_state)
+
+    def required_samples(self) -> int:
+        """1, or with early stopping the fewest that leave a training sample after the split."""
+        return min_samples_for_split(self.validation_fraction, 1) if self.early_stopping else 1
+
+    def _sample_params(self) -> tuple[str, ...]:
+        return ("early_stopping", "validation_fraction")
 
     def _fit_standardized(self, Z: np.ndarray, U: np.ndarray) -> None:
         with torch_threads(1):
@@ -193,17 +201,27 @@ class MLPCompensator(Compensator):
             return self.module_(torch.from_numpy(Z)).numpy()
 
     def _get_state(self) -> dict[str, Any]:
-        state = {k: v for k, v in vars(self).items() if k.endswith("_") and k != "module_"}
+        state = {k: v for k, v in super()._get_state().items() if k != "module_"}
         if hasattr(self, "module_"):
             state["module_state_dict"] = torch_state_bytes(self.module_)
         return state
 
-    def _set_state(self, state: dict[str, Any]) -> None:
+    def _check_state(self, state: Mapping[str, Any]) -> None:
+        super()._check_state(state)
+        n = check_int(state, "n_epochs_")
+        check_arrays(state, {"loss_curve_": (n,)})
+
+    def _set_state(self, state: Mapping[str, Any]) -> None:
+        """Check the state, then rebuild ``module_`` from its state dict (shapes checked)."""
         state = dict(state)
         data = state.pop("module_state_dict", None)
-        for key, value in state.items():
-            setattr(self, key, value)
-        if data is not None:
-            module = build_mlp(self.n_features_in_, self._hidden(), 6, self.activation)
-            load_torch_state(module, data)
-            self.module_ = module.eval()
+        if not state and data is None:  # an unfitted model
+            return
+        if data is None:
+            raise ValueError("missing fitted attribute module_state_dict")
+        self._check_state(state)
+        d, m = state["n_features_in_"], self._n_outputs(state)
+        module = build_mlp(d, self._hidden(), m, self.activation)
+        load_torch_state(module, data, "module_state_dict")
+        super()._set_state(state)
+        self.module_ = module.eval()

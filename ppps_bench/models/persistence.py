@@ -1,10 +1,16 @@
 """Save and load fitted models: one joblib file with the class, the params and the fitted state.
 
 File layout (a dict): ``format`` (``FORMAT``), ``class`` (``module.QualName``), ``params``
-(``get_params(deep=False)``) and ``state`` (the attributes ending in ``_``). Torch parts are
-never pickled as modules: an estimator with torch state implements ``_get_state`` /
-``_set_state`` and stores ``torch.save(module.state_dict())`` bytes (see
-:func:`torch_state_bytes`), loaded back with ``weights_only=True``. Like any pickle, load files
+(``get_params(deep=False)``) and ``state`` (the attributes ending in ``_``, from the model's
+``_get_state``). Torch parts are never pickled as modules: an estimator with torch state
+stores ``torch.save(module.state_dict())`` bytes (see :func:`torch_state_bytes`), loaded
+back with ``weights_only=True``.
+
+Loading checks, in order, and raises ``ValueError`` naming the file and what is wrong
+(``FileNotFoundError`` for a missing file): the file unpickles to a dict of this format; its
+class lives in ``ppps_bench.`` and is importable; the params are that class's and meet its
+``_parameter_constraints``; the model's ``_set_state`` accepts the state (each class checks
+its own fitted arrays against its inputs, outputs and params). Like any pickle, load files
 you trust only.
 """
 
@@ -12,13 +18,17 @@ from __future__ import annotations
 
 import importlib
 import io
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import joblib
 import torch
 
+from ppps_bench.checks import ParameterError, check_params
+
 FORMAT = "ppps_bench.models/1"
+KEYS = ("format", "class", "params", "state")
 
 
 def _class_path(cls: type) -> str:
@@ -45,38 +55,64 @@ def save_model(model: Any, path: str | Path) -> Path:
     return path
 
 
-def _read(path: str | Path) -> dict[str, Any]:
-    path = Path(path)
+def _read(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"model file not found: {path}")
-    payload = joblib.load(path)
+    try:
+        payload = joblib.load(path)
+    except Exception as exc:  # truncated, empty, foreign or from another code version
+        raise ValueError(
+            f"{path} is not a readable ppps_bench model file ({type(exc).__name__}: {exc})"
+        ) from exc
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise ValueError(f"{path} is not a ppps_bench model file (expected format {FORMAT!r})")
+    missing = [k for k in KEYS if k not in payload]
+    if missing:
+        raise ValueError(f"{path} is a damaged model file: it lacks {', '.join(missing)}")
+    for key in ("params", "state"):
+        if not isinstance(payload[key], Mapping):
+            raise ValueError(f"{path}: {key} must be a dict, got {type(payload[key]).__name__}")
     return payload
 
 
-def _resolve(class_path: str) -> type:
+def _resolve(path: Path, class_path: object) -> type:
+    """The class named in the file, which must live under ``ppps_bench.``."""
+    if not isinstance(class_path, str) or not class_path.startswith("ppps_bench."):
+        raise ValueError(
+            f"{path}: refusing to load model class {class_path!r} from outside ppps_bench"
+        )
     module, _, name = class_path.rpartition(".")
-    if not module.startswith("ppps_bench."):
-        raise ValueError(f"refusing to load model class {class_path!r} from outside ppps_bench")
-    return getattr(importlib.import_module(module), name)
+    try:
+        cls = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"{path}: model class {class_path} does not exist ({exc})") from None
+    if not isinstance(cls, type) or not callable(getattr(cls, "_set_state", None)):
+        raise ValueError(f"{path}: {class_path} is not a model class that can check a saved state")
+    return cls
 
 
 def load_model(path: str | Path, expected: type | None = None) -> Any:
     """Rebuild the model saved at ``path``; with ``expected``, the file must hold that class."""
+    path = Path(path)
     payload = _read(path)
     if expected is not None and payload["class"] != _class_path(expected):
         raise ValueError(
             f"{path} holds a {payload['class']} model, not {_class_path(expected)}; "
             "load it with that class or with ppps_bench.models.load_model"
         )
-    model = _resolve(payload["class"])(**payload["params"])
-    state = payload["state"]
-    if hasattr(model, "_set_state"):
-        model._set_state(state)
-    else:
-        for key, value in state.items():
-            setattr(model, key, value)
+    cls = _resolve(path, payload["class"])
+    params = dict(payload["params"])
+    try:
+        check_params(cls.__name__, getattr(cls, "_parameter_constraints", {}), params)
+        model = cls(**params)
+    except ParameterError as exc:
+        raise ValueError(f"{path}: invalid saved parameter: {exc}") from None
+    except TypeError as exc:
+        raise ValueError(f"{path}: the saved parameters do not fit {cls.__name__}: {exc}") from None
+    try:
+        model._set_state(payload["state"])
+    except ValueError as exc:
+        raise ValueError(f"{path}: invalid fitted state of {cls.__name__}: {exc}") from None
     return model
 
 
@@ -87,6 +123,29 @@ def torch_state_bytes(module: torch.nn.Module) -> bytes:
     return buffer.getvalue()
 
 
-def load_torch_state(module: torch.nn.Module, data: bytes) -> None:
-    """Inverse of :func:`torch_state_bytes` (tensors only: ``weights_only=True``)."""
-    module.load_state_dict(torch.load(io.BytesIO(data), weights_only=True))
+def load_torch_state(module: torch.nn.Module, data: object, name: str = "state dict") -> None:
+    """Inverse of :func:`torch_state_bytes` (tensors only: ``weights_only=True``).
+
+    Raises ``ValueError`` unless ``data`` holds exactly the module's tensors with its shapes,
+    all finite.
+    """
+    if not isinstance(data, bytes):
+        raise ValueError(f"{name} must be bytes, got {type(data).__name__}")
+    try:
+        tensors = torch.load(io.BytesIO(data), weights_only=True)
+    except Exception as exc:  # not a torch file, or one holding more than tensors
+        raise ValueError(
+            f"{name} is not a torch state dict ({type(exc).__name__}: {exc})"
+        ) from None
+    expected = module.state_dict()
+    if not isinstance(tensors, Mapping) or set(tensors) != set(expected):
+        got = sorted(tensors) if isinstance(tensors, Mapping) else type(tensors).__name__
+        raise ValueError(f"{name} holds {got}, expected the tensors {sorted(expected)}")
+    for key, ref in expected.items():
+        t = tensors[key]
+        if not isinstance(t, torch.Tensor) or t.shape != ref.shape:
+            shape = tuple(t.shape) if isinstance(t, torch.Tensor) else type(t).__name__
+            raise ValueError(f"{name}[{key!r}] has shape {shape}, expected {tuple(ref.shape)}")
+        if not torch.isfinite(t).all():
+            raise ValueError(f"{name}[{key!r}] has non-finite entries")
+    module.load_state_dict(tensors)

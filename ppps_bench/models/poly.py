@@ -9,10 +9,15 @@ solved as one least-squares problem on the stacked ``[Phi_c; sqrt(alpha) I]``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from numbers import Integral
+from typing import Any, ClassVar
+
 import numpy as np
 from sklearn.preprocessing import PolynomialFeatures
 
-from ppps_bench.models._checks import check_float, check_int
+from ppps_bench.checks import NON_NEGATIVE, Interval
+from ppps_bench.models._state import check_arrays
 from ppps_bench.models.base import Compensator
 
 
@@ -23,17 +28,19 @@ class PolynomialRidge(Compensator):
         degree: polynomial degree, 1 to 3 (1 = linear regression).
         alpha: ridge penalty in standardized units, >= 0 (0 = ordinary least squares).
 
-    Fitted: ``features_`` (the fitted ``PolynomialFeatures``), ``feature_mean_``, ``coef_``
-    (n_features, 6).
+    Fitted: ``features_`` (the fitted ``PolynomialFeatures``), ``feature_mean_`` (p,),
+    ``coef_`` (p, m) and ``intercept_`` (m,) for p monomials and m outputs.
     """
+
+    label: ClassVar[str] = "polynomial ridge"
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "degree": [Interval(Integral, 1, 3, closed="both")],
+        "alpha": [NON_NEGATIVE],
+    }
 
     def __init__(self, degree: int = 2, alpha: float = 1e-6) -> None:
         self.degree = degree
         self.alpha = alpha
-
-    def _validate_params(self) -> None:
-        check_int("degree", self.degree, 1, 3)
-        check_float("alpha", self.alpha, 0.0)
 
     def _fit_standardized(self, Z: np.ndarray, U: np.ndarray) -> None:
         self.features_ = PolynomialFeatures(self.degree, include_bias=False).fit(Z)
@@ -48,3 +55,15 @@ class PolynomialRidge(Compensator):
 
     def _predict_standardized(self, Z: np.ndarray) -> np.ndarray:
         return (self.features_.transform(Z) - self.feature_mean_) @ self.coef_ + self.intercept_
+
+    def _check_state(self, state: Mapping[str, Any]) -> None:
+        super()._check_state(state)
+        d, m = state["n_features_in_"], self._n_outputs(state)
+        features = state.get("features_")
+        if not isinstance(features, PolynomialFeatures) or features.degree != self.degree:
+            raise ValueError(f"features_ must be PolynomialFeatures of degree {self.degree}")
+        if getattr(features, "n_features_in_", None) != d:
+            raise ValueError(f"features_ must be fitted on {d} features")
+        p = features.n_output_features_
+        shapes = {"feature_mean_": (p,), "coef_": (p, "m"), "intercept_": ("m",)}
+        check_arrays(state, shapes, {"m": m})

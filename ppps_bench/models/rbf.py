@@ -12,10 +12,14 @@ Every function here is batched over leading axes: one call handles a whole popul
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
 import numpy as np
 from sklearn.cluster import KMeans
 
-from ppps_bench.models._checks import check_choice, check_float, check_int, check_seed
+from ppps_bench.checks import POSITIVE, POSITIVE_INT, SEED, one_of
+from ppps_bench.models._state import check_arrays
 from ppps_bench.models.base import Compensator
 
 CENTER_METHODS = ("kmeans", "greedy")
@@ -102,15 +106,33 @@ def rbf_predict(Z: np.ndarray, centers: np.ndarray, sigma: np.ndarray, W: np.nda
     return gaussian_design(Z, centers, sigma) @ W
 
 
-def check_rbf_size(n_centers: object, n_samples: int) -> int:
-    """``n_centers`` as int in [1, n_samples]."""
-    k = check_int("n_centers", n_centers, 1)
-    if k > n_samples:
-        raise ValueError(f"n_centers={k} exceeds the number of training samples ({n_samples})")
-    return k
+class RBFBase(Compensator):
+    """What every Gaussian RBF network shares: Eq. 12 prediction from ``centers_`` (K, d),
+    ``sigma_`` (K,) and ``weights_`` (K+1, m), the check of that state, and the need for at
+    least ``n_centers`` training samples."""
+
+    n_centers: int
+
+    def required_samples(self) -> int:
+        """``n_centers``: k-means needs a sample per cluster, greedy a candidate per unit."""
+        return int(self.n_centers)
+
+    def _sample_params(self) -> tuple[str, ...]:
+        return ("n_centers",)
+
+    def _predict_standardized(self, Z: np.ndarray) -> np.ndarray:
+        return rbf_predict(Z, self.centers_, self.sigma_, self.weights_)
+
+    def _check_state(self, state: Mapping[str, Any]) -> None:
+        super()._check_state(state)
+        d, m = state["n_features_in_"], self._n_outputs(state)
+        shapes = {"centers_": ("K", "d"), "sigma_": ("K",), "weights_": ("K+1", "m")}
+        check_arrays(state, shapes, {"d": d, "m": m})
+        if not np.all(state["sigma_"] > 0):
+            raise ValueError("sigma_ must be positive")
 
 
-class RBFNetwork(Compensator):
+class RBFNetwork(RBFBase):
     """Unoptimized Gaussian RBF network (Eq. 12): the paper's "original RBF" baseline.
 
     Args:
@@ -124,9 +146,20 @@ class RBFNetwork(Compensator):
         n_init: k-means restarts.
         random_state: int seed of k-means.
 
-    Fitted: ``centers_`` (K, 6) and ``sigma_`` (K,) in standardized input units,
-    ``weights_`` (K+1, 6) with the bias in the last row, in standardized output units.
+    Fitted: ``centers_`` (K, d) and ``sigma_`` (K,) in standardized input units,
+    ``weights_`` (K+1, m) with the bias in the last row, in standardized output units
+    (poses: d = m = 6). Needs ``n_centers`` training samples (greedy: one more).
     """
+
+    label: ClassVar[str] = "RBF"
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "n_centers": [POSITIVE_INT],
+        "centers": [one_of(*CENTER_METHODS)],
+        "sigma": [one_of("haykin"), POSITIVE],
+        "ridge": [POSITIVE],
+        "n_init": [POSITIVE_INT],
+        "random_state": [SEED],
+    }
 
     def __init__(
         self,
@@ -144,18 +177,19 @@ class RBFNetwork(Compensator):
         self.n_init = n_init
         self.random_state = random_state
 
-    def _validate_params(self) -> None:
-        check_choice("centers", self.centers, CENTER_METHODS)
-        if isinstance(self.sigma, str):
-            check_choice("sigma", self.sigma, ("haykin",))
-        else:
-            check_float("sigma", self.sigma, 0.0, strict=True)
-        check_float("ridge", self.ridge, 0.0, strict=True)
-        check_int("n_init", self.n_init, 1)
-        check_seed("random_state", self.random_state)
+    def required_samples(self) -> int:
+        """``n_centers`` for k-means (a sample per cluster); ``n_centers + 1`` for greedy.
+
+        Greedy units are training points orthogonalized against the bias column: n points
+        give at most n - 1 independent units.
+        """
+        return int(self.n_centers) + (self.centers == "greedy")
+
+    def _sample_params(self) -> tuple[str, ...]:
+        return ("n_centers", "centers")
 
     def _fit_standardized(self, Z: np.ndarray, U: np.ndarray) -> None:
-        k = check_rbf_size(self.n_centers, Z.shape[0])
+        k = int(self.n_centers)
         fixed = None if isinstance(self.sigma, str) else float(self.sigma)
         if self.centers == "kmeans":
             km = KMeans(n_clusters=k, n_init=self.n_init, random_state=self.random_state).fit(Z)
@@ -167,6 +201,3 @@ class RBFNetwork(Compensator):
         self.centers_ = C
         self.sigma_ = np.full(k, sigma)
         self.weights_ = ridge_weights(gaussian_design(Z, C, self.sigma_), U, self.ridge)
-
-    def _predict_standardized(self, Z: np.ndarray) -> np.ndarray:
-        return rbf_predict(Z, self.centers_, self.sigma_, self.weights_)

@@ -2,56 +2,86 @@
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, ClassVar, Self
 
 import numpy as np
-from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.utils import Tags
+from sklearn.utils._param_validation import HasMethods
 
-from ppps_bench.checks import as_batch
-
-
-def check_xy(X: Any, Y: Any = None) -> tuple[np.ndarray, np.ndarray | None]:
-    """Validate poses X (N, 6) [mm, deg] and, if given, drive errors Y (N, 6) mm."""
-    Xa, _ = as_batch(X, "X (poses)", "[x, y, z mm, alpha, beta, gamma deg]")
-    if Y is None:
-        return Xa, None
-    Ya, _ = as_batch(Y, "Y (drive errors)", "[dx1, dy1, dy2, dz1, dz2, dz3] mm")
-    if Ya.shape[0] != Xa.shape[0]:
-        raise ValueError(f"X and Y must have the same number of rows, got {len(Xa)} and {len(Ya)}")
-    return Xa, Ya
+from ppps_bench.models._state import check_arrays
+from ppps_bench.models.base import Compensator
 
 
-class NoCompensation(RegressorMixin, BaseEstimator):
-    """Predicts a zero drive error: the uncompensated mechanism."""
+class NoCompensation(Compensator):
+    """Predicts a zero drive error: the uncompensated mechanism.
 
-    def fit(self, X: Any, Y: Any) -> NoCompensation:
-        check_xy(X, Y)
-        self.n_features_in_ = 6
+    Generic like scikit-learn's ``DummyRegressor(strategy="constant", constant=0)``: any
+    (n_samples, n_features) X; the prediction has the shape of the training targets.
+
+    Fitted: ``constant_``, zeros with the shape of one training target row.
+    """
+
+    label: ClassVar[str] = "no compensation"
+
+    def __sklearn_tags__(self) -> Tags:
+        tags = super().__sklearn_tags__()
+        assert tags.regressor_tags is not None
+        tags.regressor_tags.poor_score = True  # it predicts zero on purpose
+        return tags
+
+    def fit(self, X: Any, Y: Any) -> Self:
+        self._validate_params()
+        _, Ya = self._validated_training_data(X, Y)
+        self.constant_ = np.zeros(Ya.shape[1:])
         return self
 
     def predict(self, X: Any) -> np.ndarray:
-        Xa, _ = check_xy(X)
-        return np.zeros_like(Xa)
+        Xa = self._validated_input(X)
+        return np.zeros((len(Xa), *self.constant_.shape))
+
+    def _check_state(self, state: Mapping[str, Any]) -> None:
+        self._check_n_features(state)
+        constant = state.get("constant_")
+        if np.ndim(constant) not in (0, 1):
+            raise ValueError(f"constant_ must be a 0-d or 1-d array, got {constant!r}")
+        check_arrays(state, {"constant_": ("m",) if np.ndim(constant) else ()})
+        if np.any(constant != 0):
+            raise ValueError("constant_ must be zero")
 
 
-class Oracle(RegressorMixin, BaseEstimator):
+class Oracle(Compensator):
     """Predicts the exact drive error ``IK_real(P) - IK_nom(P)`` of a simulated cell.
 
-    ``cell`` is a :class:`ppps_bench.simulation.Cell`; ``fit`` learns nothing. Compensating
-    with the oracle must leave a residual of the Newton tolerance, which proves the pipeline's
-    algebra (DESIGN.md §5).
+    ``cell`` is a :class:`ppps_bench.simulation.Cell` (anything with ``drive_error(poses)``);
+    ``fit`` learns nothing. Compensating with the oracle must leave a residual of the Newton
+    tolerance, which proves the pipeline's algebra (DESIGN.md §5). Poses only (tag
+    ``input_tags.poses``).
     """
+
+    label: ClassVar[str] = "oracle"
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "cell": [HasMethods(["drive_error"]), None],  # None until the pipeline injects it
+    }
 
     def __init__(self, cell: Any = None) -> None:
         self.cell = cell
 
-    def fit(self, X: Any, Y: Any) -> Oracle:
+    def __sklearn_tags__(self) -> Tags:
+        tags = super().__sklearn_tags__()
+        tags.input_tags.poses = True
+        tags.target_tags.single_output = False
+        return tags
+
+    def fit(self, X: Any, Y: Any) -> Self:
+        self._validate_params()
         if self.cell is None:
             raise ValueError("Oracle needs the simulated cell: Oracle(cell=...)")
-        check_xy(X, Y)
-        self.n_features_in_ = 6
+        self._validated_training_data(X, Y)
         return self
 
     def predict(self, X: Any) -> np.ndarray:
-        Xa, _ = check_xy(X)
-        return self.cell.drive_error(Xa)
+        return self.cell.drive_error(self._validated_input(X))
+
+    def _check_state(self, state: Mapping[str, Any]) -> None:
+        self._check_n_features(state)

@@ -44,11 +44,10 @@ class BoxSpace:
         low, high = d.low - step / 2, d.high + step / 2
         return (float(np.log(low)), float(np.log(high))) if d.log else (low, high)
 
-    def signature(self) -> dict[str, str]:
-        """JSON description used to detect a changed search space."""
-        return {
-            n: distribution_to_json(d) for n, d in zip(self.names, self.distributions, strict=True)
-        }
+    def signature(self) -> list[list[str]]:
+        """``[[name, distribution JSON], ...]`` in coordinate order: detects a changed space."""
+        pairs = zip(self.names, self.distributions, strict=True)
+        return [[n, distribution_to_json(d)] for n, d in pairs]
 
     def to_params(self, x: np.ndarray) -> dict[str, Any]:
         """External parameter values of the internal point ``x``."""

@@ -5,6 +5,9 @@ seen so far, no greedy selection of individuals), records ``history[t] = f*`` an
 population with the algorithm's rule to ``X_{t+1}``. The random numbers of generation ``g`` come
 from ``numpy.random.default_rng(SeedSequence(entropy, spawn_key=(g,)))``, so the state is fully
 described by plain arrays and integers (:class:`OptimizerState`) and any process can rebuild it.
+
+Constructor arguments are declared in ``_parameter_constraints`` and checked by
+:func:`ppps_bench.checks.validate` when the optimizer is built (and again by :meth:`start`).
 """
 
 from __future__ import annotations
@@ -13,21 +16,54 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Self
+from numbers import Real
+from typing import Any, ClassVar, Self
 
 import numpy as np
 
 from ppps_bench import progress
-from ppps_bench.optim._validation import (
-    check_bounds,
-    check_choice,
-    check_float,
-    check_int,
-    check_seed,
+from ppps_bench.checks import (
+    NON_NEGATIVE,
+    POSITIVE_INT,
+    SEED,
+    Interval,
+    one_of,
+    validate,
 )
+from ppps_bench.paper import PAPER_OPTIMIZER
 
+#: the one home of the run-length defaults of every optimizer, sampler and benchmark here: the
+#: paper's §6.2 settings (:data:`ppps_bench.paper.PAPER_OPTIMIZER`): population 50, 500
+#: iterations, convergence threshold 1e-5 (``tol`` itself defaults to None: run all iterations)
+DEFAULTS: dict[str, Any] = dict(PAPER_OPTIMIZER)
 STOP_REASONS = ("tol", "stall", "max_iter")
 NAN_POLICIES = ("raise", "inf")
+
+
+def resolve_entropy(seed: int | np.random.Generator | None) -> int:
+    """Integer entropy of ``seed``: itself, one draw of a ``Generator``, or fresh OS entropy."""
+    if seed is None:
+        return int(np.random.SeedSequence().entropy)
+    if isinstance(seed, np.random.Generator):
+        return int(seed.integers(2**63))
+    return int(seed)
+
+
+def check_bounds(lower: object, upper: object) -> tuple[np.ndarray, np.ndarray]:
+    """Return finite 1-D float arrays with ``lower < upper`` element-wise (else ``ValueError``)."""
+    lo = np.asarray(lower, dtype=float)
+    hi = np.asarray(upper, dtype=float)
+    for name, arr in (("lower", lo), ("upper", hi)):
+        if arr.ndim != 1 or arr.size == 0:
+            raise ValueError(f"{name} must be a non-empty 1-D array, got shape {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite")
+    if lo.shape != hi.shape:
+        raise ValueError(f"lower and upper must have the same shape, got {lo.shape} and {hi.shape}")
+    if not np.all(lo < hi):
+        bad = np.flatnonzero(lo >= hi).tolist()
+        raise ValueError(f"lower must be < upper in every dimension; violated at indices {bad}")
+    return lo, hi
 
 
 def generation_rng(entropy: int, generation: int) -> np.random.Generator:
@@ -120,10 +156,11 @@ class PopulationOptimizer(ABC):
     """Base of :class:`~ppps_bench.optim.WOA` and :class:`~ppps_bench.optim.PSO`.
 
     Args:
-        population_size: individuals per iteration, >= 1.
-        max_iter: iterations (population evaluations), >= 1; also sets the schedules.
-        tol: stop once the best fitness is <= ``tol`` (the paper's convergence threshold 1e-5);
-            ``None`` disables it.
+        population_size: individuals per iteration, >= 1 (default: the paper's 50).
+        max_iter: iterations (population evaluations), >= 1 (default: the paper's 500); also
+            sets the schedules.
+        tol: stop once the best fitness is <= ``tol`` (the paper's convergence threshold is
+            ``DEFAULTS["tol"] = 1e-5``); ``None`` (default) disables it.
         stall_iter: stop once the best fitness improved by <= ``stall_tol`` over the last
             ``stall_iter`` iterations (window, not consecutive steps); ``None`` disables it.
         stall_tol: absolute improvement threshold of the stall test, >= 0.
@@ -131,16 +168,27 @@ class PopulationOptimizer(ABC):
             +inf, i.e. never becomes the leader).
         seed: int >= 0, ``numpy.random.Generator`` (one integer is drawn from it) or None.
 
-    Stopping is checked in the order tol, stall, max_iter. ask/tell does not enforce it: read
-    :attr:`stopped_reason`; schedules stay at their final value beyond ``max_iter``.
+    Every argument is checked against ``_parameter_constraints`` on construction
+    (:class:`ppps_bench.checks.ParameterError`, a ``ValueError``, names it and its allowed
+    values). Stopping is checked in the order tol, stall, max_iter. ask/tell does not enforce
+    it: read :attr:`stopped_reason`; schedules stay at their final value beyond ``max_iter``.
     """
 
     algorithm: str = ""
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "population_size": [POSITIVE_INT],
+        "max_iter": [POSITIVE_INT],
+        "tol": [Interval(Real, None, None, closed="neither"), None],
+        "stall_iter": [POSITIVE_INT, None],
+        "stall_tol": [NON_NEGATIVE],
+        "nan_policy": [one_of(*NAN_POLICIES)],
+        "seed": [SEED, np.random.Generator, None],
+    }
 
     def __init__(
         self,
-        population_size: int = 50,
-        max_iter: int = 500,
+        population_size: int = DEFAULTS["population_size"],
+        max_iter: int = DEFAULTS["max_iter"],
         *,
         tol: float | None = None,
         stall_iter: int | None = None,
@@ -148,6 +196,7 @@ class PopulationOptimizer(ABC):
         nan_policy: str = "raise",
         seed: int | np.random.Generator | None = None,
     ) -> None:
+        # Subclasses set their own arguments before calling this, so that one check sees all.
         self.population_size = population_size
         self.max_iter = max_iter
         self.tol = tol
@@ -156,12 +205,9 @@ class PopulationOptimizer(ABC):
         self.nan_policy = nan_policy
         self.seed = seed
         self._state: OptimizerState | None = None
+        validate(self)
 
     # ----- algorithm hooks -------------------------------------------------------------------
-    @abstractmethod
-    def _validate_algorithm_params(self) -> None:
-        """Raise ``ValueError`` for a bad algorithm-specific constructor argument."""
-
     def _init_extra(self, state: OptimizerState) -> dict[str, np.ndarray]:
         """Algorithm arrays (velocities, personal bests) for a fresh ``state``."""
         return {}
@@ -170,30 +216,24 @@ class PopulationOptimizer(ABC):
         """Update algorithm arrays with the fitness of ``state.positions`` (default: none)."""
         return None
 
+    def _observe_late(self, state: OptimizerState, index: int, x: np.ndarray, f: float) -> None:
+        """Update algorithm arrays with a late result of individual ``index`` (default: none)."""
+        return None
+
     @abstractmethod
     def _move(self, state: OptimizerState, t: int, rng: np.random.Generator) -> np.ndarray:
         """New positions after iteration ``t`` (may update ``state.extra`` in place)."""
 
     # ----- public API ------------------------------------------------------------------------
     def validate_params(self) -> None:
-        """Check every constructor argument; raises ``ValueError`` naming the bad one."""
-        check_int("population_size", self.population_size, 1)
-        check_int("max_iter", self.max_iter, 1)
-        if self.tol is not None:
-            check_float("tol", self.tol)
-        if self.stall_iter is not None:
-            check_int("stall_iter", self.stall_iter, 1)
-        check_float("stall_tol", self.stall_tol, 0.0)
-        check_choice("nan_policy", self.nan_policy, NAN_POLICIES)
-        if not (self.seed is None or isinstance(self.seed, np.random.Generator)):
-            check_int("seed", self.seed, 0)
-        self._validate_algorithm_params()
+        """Check every constructor argument again (they may have been reassigned)."""
+        validate(self)
 
     def start(self, lower: np.ndarray, upper: np.ndarray) -> Self:
         """Validate, then draw the initial population ``X_0 ~ U(lower, upper)``."""
         self.validate_params()
         lo, hi = check_bounds(lower, upper)
-        entropy = check_seed(self.seed)
+        entropy = resolve_entropy(self.seed)
         rng = generation_rng(entropy, 0)
         positions = lo + rng.random((self.population_size, lo.size)) * (hi - lo)
         state = OptimizerState(self.algorithm, entropy, 0, lo, hi, positions)
@@ -219,6 +259,46 @@ class PopulationOptimizer(ABC):
         t = state.generation
         state.positions = self._move(state, t, generation_rng(state.entropy, t + 1))
         state.generation = t + 1
+
+    def tell_late(self, index: int, x: np.ndarray, fitness: float) -> None:
+        """Fold in a result that arrived after its generation was told (asynchronous workers).
+
+        ``x`` is the point individual ``index`` evaluated, ``fitness`` its value. The leader
+        becomes ``x`` if ``fitness < f*``; PSO also updates that particle's personal best.
+        Positions, schedules, history and ``n_evals`` are unchanged.
+        """
+        state = self._require_state()
+        if not 0 <= index < self.population_size:
+            raise ValueError(f"index must be in [0, {self.population_size}), got {index}")
+        x = np.asarray(x, dtype=float)
+        if x.shape != state.lower.shape:
+            raise ValueError(f"x must have shape {state.lower.shape}, got {x.shape}")
+        f = float(fitness)
+        if math.isnan(f):
+            if self.nan_policy == "raise":
+                raise ValueError("fitness is NaN; use nan_policy='inf' to treat NaN as +inf")
+            f = math.inf
+        if state.best_x is None or f < state.best_f:
+            state.best_f = f
+            state.best_x = x.copy()
+        self._observe_late(state, index, x, f)
+
+    def redraw(self) -> None:
+        """Replace the population by fresh draws ``X ~ U(lower, upper)`` and forget the leader.
+
+        For asynchronous drivers: while no finite fitness is known, more initial points are
+        better than a move toward an arbitrary leader. Algorithm arrays restart (PSO: zero
+        velocities, personal bests unknown); generation, history and ``n_evals`` are kept.
+        The draws come from ``SeedSequence(entropy, spawn_key=(generation, 1))``.
+        """
+        state = self._require_state()
+        seq = np.random.SeedSequence(state.entropy, spawn_key=(state.generation, 1))
+        width = state.upper - state.lower
+        state.positions = (
+            state.lower + np.random.default_rng(seq).random(state.positions.shape) * width
+        )
+        state.extra = self._init_extra(state)
+        state.best_x, state.best_f = None, math.inf
 
     @property
     def stopped_reason(self) -> str | None:

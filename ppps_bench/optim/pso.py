@@ -17,18 +17,22 @@ velocity components; ``"reflect"`` mirrors x at the violated bound and reverses 
 
 from __future__ import annotations
 
-from typing import Any
+from numbers import Real
+from typing import Any, ClassVar
 
 import numpy as np
 
-from ppps_bench.optim._validation import check_choice, check_float
-from ppps_bench.optim.base import OptimizerState, PopulationOptimizer
+from ppps_bench.checks import NON_NEGATIVE, Interval, check_params, one_of
+from ppps_bench.optim.base import DEFAULTS, OptimizerState, PopulationOptimizer
 
 BOUND_HANDLINGS = ("clip", "clip_zero", "reflect")
+#: the coefficient sets; ``"constriction"`` is the one home of the defaults of :class:`PSO`,
+#: :class:`~ppps_bench.optim.PSOSampler` and the benchmarks
 PSO_PRESETS: dict[str, dict[str, Any]] = {
     "constriction": {"w": 0.7298, "w_end": None, "c1": 1.49618, "c2": 1.49618},
     "linear": {"w": 0.9, "w_end": 0.4, "c1": 2.0, "c2": 2.0},
 }
+CONSTRICTION = PSO_PRESETS["constriction"]
 
 
 def pso_velocity(
@@ -75,16 +79,25 @@ class PSO(PopulationOptimizer):
     """
 
     algorithm = "pso"
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        **PopulationOptimizer._parameter_constraints,
+        "w": [NON_NEGATIVE],
+        "w_end": [NON_NEGATIVE, None],
+        "c1": [NON_NEGATIVE],
+        "c2": [NON_NEGATIVE],
+        "velocity_clamp": [Interval(Real, 0, 1, closed="right"), None],
+        "bound_handling": [one_of(*BOUND_HANDLINGS)],
+    }
 
     def __init__(
         self,
-        population_size: int = 50,
-        max_iter: int = 500,
+        population_size: int = DEFAULTS["population_size"],
+        max_iter: int = DEFAULTS["max_iter"],
         *,
-        w: float = 0.7298,
-        w_end: float | None = None,
-        c1: float = 1.49618,
-        c2: float = 1.49618,
+        w: float = CONSTRICTION["w"],
+        w_end: float | None = CONSTRICTION["w_end"],
+        c1: float = CONSTRICTION["c1"],
+        c2: float = CONSTRICTION["c2"],
         velocity_clamp: float | None = 0.2,
         bound_handling: str = "clip_zero",
         tol: float | None = None,
@@ -93,6 +106,12 @@ class PSO(PopulationOptimizer):
         nan_policy: str = "raise",
         seed: int | np.random.Generator | None = None,
     ) -> None:
+        self.w = w
+        self.w_end = w_end
+        self.c1 = c1
+        self.c2 = c2
+        self.velocity_clamp = velocity_clamp
+        self.bound_handling = bound_handling
         super().__init__(
             population_size,
             max_iter,
@@ -102,28 +121,13 @@ class PSO(PopulationOptimizer):
             nan_policy=nan_policy,
             seed=seed,
         )
-        self.w = w
-        self.w_end = w_end
-        self.c1 = c1
-        self.c2 = c2
-        self.velocity_clamp = velocity_clamp
-        self.bound_handling = bound_handling
 
     @classmethod
     def from_preset(cls, preset: str, **kwargs: Any) -> PSO:
         """``PSO(**PSO_PRESETS[preset], **kwargs)``; keyword arguments override the preset."""
-        check_choice("preset", preset, PSO_PRESETS)
+        allowed = {"preset": [one_of(*PSO_PRESETS)]}
+        check_params(f"{cls.__name__}.from_preset", allowed, {"preset": preset})
         return cls(**{**PSO_PRESETS[preset], **kwargs})
-
-    def _validate_algorithm_params(self) -> None:
-        check_float("w", self.w, 0.0)
-        if self.w_end is not None:
-            check_float("w_end", self.w_end, 0.0)
-        check_float("c1", self.c1, 0.0)
-        check_float("c2", self.c2, 0.0)
-        if self.velocity_clamp is not None:
-            check_float("velocity_clamp", self.velocity_clamp, 0.0, 1.0, low_open=True)
-        check_choice("bound_handling", self.bound_handling, BOUND_HANDLINGS)
 
     def _init_extra(self, state: OptimizerState) -> dict[str, np.ndarray]:
         return {
@@ -137,6 +141,12 @@ class PSO(PopulationOptimizer):
         better = fitness < e["pbest_f"]
         e["pbest_f"] = np.where(better, fitness, e["pbest_f"])
         e["pbest_x"] = np.where(better[:, None], state.positions, e["pbest_x"])
+
+    def _observe_late(self, state: OptimizerState, index: int, x: np.ndarray, f: float) -> None:
+        e = state.extra
+        if f < e["pbest_f"][index]:
+            e["pbest_f"][index] = f
+            e["pbest_x"][index] = x
 
     def _move(self, state: OptimizerState, t: int, rng: np.random.Generator) -> np.ndarray:
         assert state.best_x is not None

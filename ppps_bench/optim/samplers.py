@@ -1,60 +1,129 @@
 """Optuna samplers that run :class:`~ppps_bench.optim.WOA` / :class:`~ppps_bench.optim.PSO`.
 
 One trial evaluates one individual. The sampler keeps no optimizer state in memory; storage holds
-it, so any worker (thread, process, resumed run with a new sampler instance) continues the run:
+it, so any worker (thread, process, resumed run with a new sampler instance) continues the run.
+``<key>`` is the class name (``WOASampler``):
 
-- study system attr ``"<Sampler>:state"``: ``OptimizerState.to_dict()`` of the latest generation
-  (its ``positions`` are the individuals to hand out) and the search-space signature;
-- trial system attrs ``"<Sampler>:generation"``, ``"<Sampler>:index"`` and ``"<Sampler>:x"`` (the
-  internal coordinates the trial evaluates).
+- study system attr ``"<key>:state"``: the current run: its number ``run``, search-space
+  ``space``, ``state`` (``OptimizerState.to_dict()``; its ``positions`` are handed out),
+  ``pending`` (trial numbers, below) and the seed ``entropy0``;
+- trial system attrs ``"<key>:run"``, ``"<key>:generation"``, ``"<key>:index"``, ``"<key>:x"``
+  (the internal point evaluated) on every trial the population proposes.
 
-The lowest-numbered trial holding ``(generation, index)`` owns that individual. Once every
-individual of generation ``g`` has a finished owner, the next ``sample_relative`` rebuilds the
-optimizer from the stored state, calls its ``tell`` with the owners' values and stores generation
-``g + 1``. FAIL and PRUNED owners count as fitness +inf (the generation does not wait for a retry).
-While a generation is fully handed out but unfinished (``n_jobs > 1``, batched ``study.ask``),
-new trials are sampled by the independent sampler and belong to no generation. A RUNNING owner
-that never finishes blocks the generation: enable the storage heartbeat so stale trials fail.
+**Owners.** A trial owns slot ``k`` of generation ``g`` if it is the lowest-numbered trial holding
+it that is not cancelled (trial system attr :data:`CANCELLED_ATTR`, set by a runner that asked a
+trial it will not run) and, once finished, holds the proposed values (a trial that failed before
+suggesting them evaluated nothing). A finished owner's fitness is its value (negated when
+maximizing) if COMPLETE, +inf if FAIL or PRUNED (also when Optuna's heartbeat failed it after its
+process died). A slot without an owner goes to the next trial.
 
-Search space: ``search_space`` given to the constructor (fixed; then the very first trial is part
-of generation 0), otherwise ``optuna.search_space.IntersectionSearchSpace`` of the completed
-trials (the first trial is then sampled independently). Float and int distributions are optimized
-in the box of :mod:`ppps_bench.optim._space` (log scale in log space, ints rounded); categorical
-parameters fall back to the independent sampler (``RandomSampler(seed)`` by default) with a
-warning. The tol/stall criteria do not apply (``n_trials`` ends a study); beyond ``max_iter``
-generations the schedules stay at their final value. A stored state's seed wins over the seed of a
-new sampler instance.
+**In-flight policy: asynchronous generations** (never wait, never fall back to random search).
+A trial takes the lowest free slot of the current generation. When every slot has an owner but
+some owners still run (``n_jobs``, several processes, batched ``study.ask``), the generation
+closes anyway: the optimizer is told the finished owners' fitness and +inf for the running ones,
+which become *pending*; it moves the population and the trial takes slot 0 of ``g + 1``. Before
+each later move, pending owners that have completed are folded in by
+:meth:`~ppps_bench.optim.base.PopulationOptimizer.tell_late` (the leader becomes their point if
+better; PSO updates that particle's personal best). With all of a generation told before the next
+trial asks (one worker), nothing is pending and the trials reproduce the direct optimizer exactly.
+
+**Search space.** ``search_space`` given to the constructor (fixed), or inferred: the intersection
+of the completed trials' distributions, as ``optuna.search_space.IntersectionSearchSpace``, except
+that after a range change (the latest completed trial has the run's parameters with other
+distributions) the latest trial's distributions are used. Float and int distributions are
+optimized in the box of :mod:`ppps_bench.optim._space`. When the space differs from the stored
+run's, the sampler warns once and starts a new run there (fresh population, schedules from
+``t = 0``, seed derived from the first run's).
+
+**Fallbacks** to the independent sampler (``RandomSampler(seed)`` by default) are counted per
+reason in :attr:`PopulationSampler.fallback_counts` and warned once per reason: ``"startup"``
+(inferred space, nothing completed yet), ``"categorical"``, ``"not in search space"`` (a
+conditional or later parameter, or one missing from ``search_space``), ``"search-space change"``
+(the proposal lies outside this trial's distribution of the parameter) and ``"enqueued"`` (a trial
+with fixed parameters takes no slot).
+
+The tol/stall criteria do not apply (``n_trials`` ends a study); beyond ``max_iter`` generations
+the schedules stay at their final value. A stored run's seed wins over a new instance's. Writes
+of the study attr are last-writer-wins with a re-read, so a cross-process race can at worst give
+two trials one slot (the lower number owns it); the optimizer is always told the points the owners
+evaluated.
 """
 
 from __future__ import annotations
 
+import itertools
 import threading
 import warnings
+from collections import Counter
 from collections.abc import Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 import optuna
-from optuna.distributions import BaseDistribution
+from optuna.distributions import BaseDistribution, CategoricalDistribution
 from optuna.samplers import BaseSampler, RandomSampler
-from optuna.search_space import IntersectionSearchSpace
 from optuna.study import StudyDirection
 from optuna.trial import FrozenTrial, TrialState
 
+from ppps_bench.checks import SEED, validate
 from ppps_bench.optim._space import BoxSpace, is_supported
-from ppps_bench.optim.base import OptimizerState, PopulationOptimizer
-from ppps_bench.optim.pso import PSO
+from ppps_bench.optim.base import DEFAULTS, OptimizerState, PopulationOptimizer, resolve_entropy
+from ppps_bench.optim.pso import CONSTRICTION, PSO
 from ppps_bench.optim.woa import WOA
+
+#: trial system attr that a runner sets to True on a trial it asked but will not run (then it
+#: tells FAIL): the trial gives its slot to the next trial instead of counting as +inf
+CANCELLED_ATTR = "ppps_bench:cancelled"
+#: why a parameter was sampled by the independent sampler (keys of ``fallback_counts``)
+FALLBACK_REASONS = {
+    "startup": "no trial has completed yet, so the search space is unknown "
+    "(pass search_space= to start the population with the first trial)",
+    "categorical": "the population optimizes float and int parameters only",
+    "not in search space": "it is not in the population's search space (a conditional "
+    "parameter, one added later, or one missing from search_space=)",
+    "search-space change": "the population's value lies outside this trial's distribution "
+    "of the parameter (its range changed)",
+    "enqueued": "the trial was enqueued with fixed parameters and takes no slot",
+}
+_RETRIES = 8  # re-reads after losing a cross-process write race, per trial
+_MISSING = object()
+
+
+@dataclass
+class _Scan:
+    """Incremental intersection of the completed trials' distributions of one study."""
+
+    cursor: int = 0  # trials before it are finished and folded in
+    intersection: dict[str, BaseDistribution] | None = None
+    latest_number: int = -1
+    latest: dict[str, BaseDistribution] | None = None  # of the latest completed trial
+
+
+def _numeric(space: dict[str, BaseDistribution]) -> dict[str, BaseDistribution]:
+    return {n: d for n, d in sorted(space.items()) if is_supported(d)}
+
+
+def _single_value(d: BaseDistribution) -> Any:
+    return d.choices[0] if isinstance(d, CategoricalDistribution) else d.low
+
+
+def _derived_entropy(entropy0: int, run: int) -> int:
+    """Entropy of run ``run`` > 0 (2-word spawn keys never meet the generation keys ``(g,)``)."""
+    words = np.random.SeedSequence(entropy0, spawn_key=(run, 0)).generate_state(4, np.uint32)
+    return int.from_bytes(words.tobytes(), "little")
 
 
 class PopulationSampler(BaseSampler):
     """Base of :class:`WOASampler` and :class:`PSOSampler` (see the module doc).
 
     Subclasses name the optimizer class and the constructor arguments forwarded to it.
+    ``fallback_counts[reason]`` counts the parameters this instance sampled independently.
     """
 
-    _optimizer_cls: type[PopulationOptimizer]
-    _optimizer_params: tuple[str, ...]
+    _optimizer_cls: ClassVar[type[PopulationOptimizer]]
+    _optimizer_params: ClassVar[tuple[str, ...]]
+    _parameter_constraints: ClassVar[dict[str, list[Any]]]
 
     def __init__(
         self,
@@ -68,18 +137,35 @@ class PopulationSampler(BaseSampler):
         self.search_space = search_space
         self.independent_sampler = independent_sampler
         self.warn_independent_sampling = warn_independent_sampling
-        self._make_optimizer().validate_params()
+        validate(self)
         self._independent = independent_sampler or RandomSampler(seed=seed)
-        self._intersection = IntersectionSearchSpace()
+        self.fallback_counts: Counter[str] = Counter()
+        self.restarts = 0
         self._warned: set[str] = set()
-        self._lock = threading.Lock()
+        self._scans: dict[tuple[int, int], _Scan] = {}
+        self._proposed: dict[int, frozenset[str]] = {}
+        self._lock = threading.RLock()
 
-    def _make_optimizer(self) -> PopulationOptimizer:
-        """Fresh optimizer built from the constructor arguments (failed trials count as +inf)."""
+    @staticmethod
+    def _constraints(
+        optimizer_cls: type[PopulationOptimizer], params: tuple[str, ...]
+    ) -> dict[str, list[Any]]:
+        """The optimizer's constraints of ``params`` and those of the sampler's own arguments."""
+        return {
+            **{p: optimizer_cls._parameter_constraints[p] for p in params},
+            "seed": [SEED, None],
+            "search_space": [dict, None],
+            "independent_sampler": [BaseSampler, None],
+            "warn_independent_sampling": ["boolean"],
+        }
+
+    def _make_optimizer(self, seed: int | None = None) -> PopulationOptimizer:
+        """Optimizer built from the constructor arguments (failed trials count as +inf)."""
         kwargs = {name: getattr(self, name) for name in self._optimizer_params}
-        return self._optimizer_cls(**kwargs, nan_policy="inf", seed=self.seed)
+        return self._optimizer_cls(
+            **kwargs, nan_policy="inf", seed=self.seed if seed is None else seed
+        )
 
-    # ----- keys ------------------------------------------------------------------------------
     @property
     def _key(self) -> str:
         return type(self).__name__
@@ -91,7 +177,7 @@ class PopulationSampler(BaseSampler):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
 
     # ----- BaseSampler -----------------------------------------------------------------------
     def reseed_rng(self) -> None:
@@ -100,10 +186,17 @@ class PopulationSampler(BaseSampler):
     def infer_relative_search_space(
         self, study: optuna.Study, trial: FrozenTrial
     ) -> dict[str, BaseDistribution]:
-        space = self.search_space
-        if space is None:
-            space = self._intersection.calculate(study)
-        return {n: d for n, d in space.items() if is_supported(d)}
+        if self.search_space is not None:
+            return {n: d for n, d in self.search_space.items() if is_supported(d)}
+        with self._lock:
+            scan = self._scan(study)
+        inter, latest = _numeric(scan.intersection or {}), _numeric(scan.latest or {})
+        record = self._load(study)
+        if record is not None and latest:
+            names = sorted(n for n, _ in record["space"])
+            if BoxSpace(inter).signature() != record["space"] and sorted(latest) == names:
+                return latest  # the run's parameters with changed ranges
+        return inter
 
     def sample_relative(
         self, study: optuna.Study, trial: FrozenTrial, search_space: dict[str, BaseDistribution]
@@ -111,10 +204,21 @@ class PopulationSampler(BaseSampler):
         self._raise_error_if_multi_objective(study)
         if not search_space or "fixed_params" in trial.system_attrs:
             return {}
-        space = BoxSpace(search_space)
-        with self._lock:
-            x = self._assign(study, trial, space)
-        return {} if x is None else space.to_params(x)
+        params: dict[str, Any] = {}
+        for name, d in search_space.items():  # Optuna's own calls hold float/int only
+            if d.single():
+                params[name] = _single_value(d)
+            elif not is_supported(d):
+                params[name] = self._fallback(study, trial, name, d, "categorical")
+        numeric = {n: d for n, d in search_space.items() if is_supported(d)}
+        if numeric:
+            space = BoxSpace(numeric)
+            with self._lock:
+                x = self._assign(study, trial, space)
+            proposal = space.to_params(x)
+            self._proposed[trial._trial_id] = frozenset(proposal)
+            params.update(proposal)
+        return {n: params[n] for n in search_space}
 
     def sample_independent(
         self,
@@ -123,21 +227,20 @@ class PopulationSampler(BaseSampler):
         param_name: str,
         param_distribution: BaseDistribution,
     ) -> Any:
-        if (
-            self.warn_independent_sampling
-            and not param_distribution.single()
-            and not is_supported(param_distribution)
-            and param_name not in self._warned
-        ):
-            self._warned.add(param_name)
-            warnings.warn(
-                f"{self._key} supports float and int parameters only; "
-                f"{param_name!r} ({type(param_distribution).__name__}) is sampled by "
-                f"{type(self._independent).__name__}",
-                UserWarning,
-                stacklevel=2,
-            )
-        return self._independent.sample_independent(study, trial, param_name, param_distribution)
+        self._raise_error_if_multi_objective(study)
+        if param_distribution.single():
+            return _single_value(param_distribution)
+        if not is_supported(param_distribution):
+            reason = "categorical"
+        elif "fixed_params" in trial.system_attrs:
+            reason = "enqueued"
+        elif param_name in self._proposed.get(trial._trial_id, ()):
+            reason = "search-space change"
+        elif self.search_space is None and self._nothing_completed(study):
+            reason = "startup"
+        else:
+            reason = "not in search space"
+        return self._fallback(study, trial, param_name, param_distribution, reason)
 
     def before_trial(self, study: optuna.Study, trial: FrozenTrial) -> None:
         self._independent.before_trial(study, trial)
@@ -149,77 +252,202 @@ class PopulationSampler(BaseSampler):
         state: TrialState,
         values: Sequence[float] | None,
     ) -> None:
+        self._proposed.pop(trial._trial_id, None)
         self._independent.after_trial(study, trial, state, values)
 
-    # ----- generation bookkeeping ------------------------------------------------------------
-    def _assign(
-        self, study: optuna.Study, trial: FrozenTrial, space: BoxSpace
-    ) -> np.ndarray | None:
-        """Pick this trial's individual; build the next generation when the current is done."""
-        optimizer = self._make_optimizer()
-        stored = self._load(study)
-        if stored is None:
-            state = optimizer.start(space.lower, space.upper).get_state()
-            self._save(study, state, space)
-        elif stored["space"] != space.signature():
-            self._warn_once(
-                "__space__",
-                f"{self._key}: the search space differs from the one stored in the study; "
-                "this trial is sampled independently",
+    # ----- fallbacks and search space --------------------------------------------------------
+    def _fallback(
+        self,
+        study: optuna.Study,
+        trial: FrozenTrial,
+        name: str,
+        distribution: BaseDistribution,
+        reason: str,
+    ) -> Any:
+        with self._lock:
+            self.fallback_counts[reason] += 1
+            first = reason not in self._warned
+            self._warned.add(reason)
+        if first and self.warn_independent_sampling:
+            warnings.warn(
+                f"{self._key}: {name!r} ({type(distribution).__name__}) is sampled by "
+                f"{type(self._independent).__name__} because {FALLBACK_REASONS[reason]} "
+                f"[reason {reason!r}, {self.fallback_counts[reason]} so far; warned once per "
+                f"reason, {self._key}.fallback_counts keeps counting]",
+                UserWarning,
+                stacklevel=3,
             )
-            return None
-        else:
-            state = OptimizerState.from_dict(stored["state"])
-            n_stored = state.positions.shape[0]
-            if n_stored != optimizer.population_size:
-                raise ValueError(
-                    f"population_size must match the study's stored run ({n_stored}), "
-                    f"got {optimizer.population_size}"
-                )
-            optimizer.set_state(state)
-        owners = self._owners(study, state.generation)
-        if len(owners) == optimizer.population_size and all(
-            t.state.is_finished() for t in owners.values()
-        ):
-            order = [owners[k] for k in range(optimizer.population_size)]
-            state.positions = np.array([t.system_attrs[f"{self._key}:x"] for t in order])
-            optimizer.set_state(state)
-            optimizer.tell(np.array([_fitness(study, t) for t in order]))
-            state = optimizer.get_state()
-            self._save(study, state, space)
-            owners = {}
-        free = [k for k in range(optimizer.population_size) if k not in owners]
-        if not free:
-            return None
-        k = free[0]
-        x = state.positions[k]
-        storage, tid = study._storage, trial._trial_id
-        storage.set_trial_system_attr(tid, f"{self._key}:generation", state.generation)
-        storage.set_trial_system_attr(tid, f"{self._key}:index", k)
-        storage.set_trial_system_attr(tid, f"{self._key}:x", x.tolist())
-        return x
+        return self._independent.sample_independent(study, trial, name, distribution)
 
-    def _owners(self, study: optuna.Study, generation: int) -> dict[int, FrozenTrial]:
+    def _scan(self, study: optuna.Study) -> _Scan:
+        trials = study._get_trials(deepcopy=False, use_cache=False)
+        key = (id(study._storage), study._study_id)
+        scan = self._scans.get(key)
+        if scan is None or scan.cursor > len(trials):
+            scan = self._scans[key] = _Scan()
+        first_open = None
+        for t in trials[scan.cursor :]:
+            if not t.state.is_finished():
+                first_open = t.number if first_open is None else first_open
+                continue
+            if t.state != TrialState.COMPLETE:
+                continue
+            d = t.distributions
+            if scan.intersection is None:
+                scan.intersection = dict(d)
+            else:
+                scan.intersection = {n: v for n, v in scan.intersection.items() if d.get(n) == v}
+            if t.number > scan.latest_number:
+                scan.latest_number, scan.latest = t.number, dict(d)
+        scan.cursor = len(trials) if first_open is None else first_open
+        return scan
+
+    def _nothing_completed(self, study: optuna.Study) -> bool:
+        with self._lock:
+            return self._scan(study).latest is None
+
+    def _note_restart(self, old: list[list[str]], new: list[list[str]]) -> None:
+        a, b = dict(map(tuple, old)), dict(map(tuple, new))
+        changed = sorted(n for n in a.keys() | b.keys() if a.get(n) != b.get(n))
+        self.restarts += 1
+        if self.warn_independent_sampling and "restart" not in self._warned:
+            self._warned.add("restart")
+            warnings.warn(
+                f"{self._key}: the search space changed (parameters {changed}); a new population "
+                f"starts in the new space [restart {self.restarts} of this sampler; warned once, "
+                f"{self._key}.restarts keeps counting]",
+                UserWarning,
+                stacklevel=5,
+            )
+
+    # ----- generation bookkeeping ------------------------------------------------------------
+    def _attr(self, name: str) -> str:
+        return f"{self._key}:{name}"
+
+    def _assign(self, study: optuna.Study, trial: FrozenTrial, space: BoxSpace) -> np.ndarray:
+        """Give ``trial`` a slot: close generations that are fully owned, restart on a new space."""
+        signature = space.signature()
+        record = self._load(study)
+        for attempt in itertools.count():
+            trust = attempt >= _RETRIES  # after repeated lost races: go on with our own record
+            if record is None or record["space"] != signature:
+                if record is not None:
+                    self._note_restart(record["space"], signature)
+                new = self._new_run(record, space)
+                record = new if trust else self._store(study, new)
+                continue
+            optimizer = self._restore(record)
+            trials = study._get_trials(deepcopy=False, use_cache=False)
+            owners = self._owners(trials, record, space)
+            free = [k for k in range(self.population_size) if k not in owners]
+            if free:
+                break
+            new = self._close(study, optimizer, record, owners, trials, space)
+            record = new if trust else self._store(study, new)
+        state = optimizer.get_state()
+        k = free[0]
+        storage, tid = study._storage, trial._trial_id
+        storage.set_trial_system_attr(tid, self._attr("run"), record["run"])
+        storage.set_trial_system_attr(tid, self._attr("generation"), state.generation)
+        storage.set_trial_system_attr(tid, self._attr("index"), k)
+        storage.set_trial_system_attr(tid, self._attr("x"), state.positions[k].tolist())
+        return state.positions[k]
+
+    def _new_run(self, previous: dict[str, Any] | None, space: BoxSpace) -> dict[str, Any]:
+        if previous is None:
+            run, entropy0 = 0, resolve_entropy(self.seed)
+            entropy = entropy0
+        else:
+            run, entropy0 = previous["run"] + 1, int(previous["entropy0"])
+            entropy = _derived_entropy(entropy0, run)
+        state = self._make_optimizer(seed=entropy).start(space.lower, space.upper).get_state()
+        return {
+            "run": run,
+            "entropy0": str(entropy0),
+            "space": space.signature(),
+            "state": state.to_dict(),
+            "pending": [],
+        }
+
+    def _restore(self, record: dict[str, Any]) -> PopulationOptimizer:
+        state = OptimizerState.from_dict(record["state"])
+        n_stored = state.positions.shape[0]
+        if n_stored != self.population_size:
+            raise ValueError(
+                f"{self._key}.population_size must match the study's stored run ({n_stored}), "
+                f"got {self.population_size}"
+            )
+        return self._make_optimizer().set_state(state)
+
+    def _owners(
+        self, trials: list[FrozenTrial], record: dict[str, Any], space: BoxSpace
+    ) -> dict[int, FrozenTrial]:
+        run, generation = record["run"], record["state"]["generation"]
+        k_run, k_gen, k_index = self._attr("run"), self._attr("generation"), self._attr("index")
         owners: dict[int, FrozenTrial] = {}
-        for t in study.get_trials(deepcopy=False):
-            if t.system_attrs.get(f"{self._key}:generation") == generation:
-                owners.setdefault(t.system_attrs[f"{self._key}:index"], t)
+        for t in trials:
+            a = t.system_attrs
+            if a.get(k_gen) != generation or a.get(k_run) != run or a.get(CANCELLED_ATTR):
+                continue
+            k = a[k_index]
+            if k not in owners and (not t.state.is_finished() or self._evaluated(t, space)):
+                owners[k] = t
         return owners
 
+    def _evaluated(self, trial: FrozenTrial, space: BoxSpace) -> bool:
+        """Whether the trial holds the values proposed to it (it evaluated its point)."""
+        proposal = space.to_params(np.asarray(trial.system_attrs[self._attr("x")], dtype=float))
+        return all(trial.params.get(n, _MISSING) == v for n, v in proposal.items())
+
+    def _close(
+        self,
+        study: optuna.Study,
+        optimizer: PopulationOptimizer,
+        record: dict[str, Any],
+        owners: dict[int, FrozenTrial],
+        trials: list[FrozenTrial],
+        space: BoxSpace,
+    ) -> dict[str, Any]:
+        """Fold in completed pending owners, tell the generation (running owners +inf), move."""
+        k_x, k_index = self._attr("x"), self._attr("index")
+        order = [owners[k] for k in range(self.population_size)]
+        state = optimizer.get_state()
+        state.positions = np.array([t.system_attrs[k_x] for t in order], dtype=float)
+        optimizer.set_state(state)
+        still_pending = []
+        for number in record["pending"]:
+            t = trials[number]
+            if not t.state.is_finished():
+                still_pending.append(number)
+            elif (
+                t.state == TrialState.COMPLETE
+                and not t.system_attrs.get(CANCELLED_ATTR)
+                and self._evaluated(t, space)
+            ):
+                x = np.asarray(t.system_attrs[k_x], dtype=float)
+                optimizer.tell_late(t.system_attrs[k_index], x, _fitness(study, t))
+        running = [t for t in order if not t.state.is_finished()]
+        optimizer.tell(np.array([np.inf if t in running else _fitness(study, t) for t in order]))
+        if running and not np.isfinite(optimizer.get_state().best_f):
+            optimizer.redraw()  # nothing known yet: more initial points, not a move toward junk
+        return {
+            **record,
+            "state": optimizer.get_state().to_dict(),
+            "pending": still_pending + [t.number for t in running],
+        }
+
     def _load(self, study: optuna.Study) -> dict[str, Any] | None:
-        return study._storage.get_study_system_attrs(study._study_id).get(f"{self._key}:state")
+        return study._storage.get_study_system_attrs(study._study_id).get(self._attr("state"))
 
-    def _save(self, study: optuna.Study, state: OptimizerState, space: BoxSpace) -> None:
+    def _store(self, study: optuna.Study, record: dict[str, Any]) -> dict[str, Any]:
+        """Write ``record`` unless a newer one is stored; return the stored one (re-read)."""
         current = self._load(study)
-        if current is not None and current["state"]["generation"] >= state.generation:
-            return
-        value = {"state": state.to_dict(), "space": space.signature()}
-        study._storage.set_study_system_attr(study._study_id, f"{self._key}:state", value)
-
-    def _warn_once(self, key: str, message: str) -> None:
-        if self.warn_independent_sampling and key not in self._warned:
-            self._warned.add(key)
-            warnings.warn(message, UserWarning, stacklevel=3)
+        version = (record["run"], record["state"]["generation"])
+        if current is None or version > (current["run"], current["state"]["generation"]):
+            study._storage.set_study_system_attr(study._study_id, self._attr("state"), record)
+            current = self._load(study)
+        assert current is not None
+        return current
 
 
 def _fitness(study: optuna.Study, trial: FrozenTrial) -> float:
@@ -234,19 +462,20 @@ class WOASampler(PopulationSampler):
     Args:
         population_size, max_iter, variant, b: as for :class:`~ppps_bench.optim.WOA`;
             ``max_iter`` is the schedule length in generations (about ``n_trials / pop``).
-        seed: seed of the optimizer and of the default independent sampler.
-        search_space: fixed search space, or None to infer the intersection search space.
-        independent_sampler: sampler for unsupported parameters (default ``RandomSampler``).
-        warn_independent_sampling: warn when a parameter falls back to it.
+        seed: seed of the optimizer and of the default independent sampler (int >= 0 or None).
+        search_space: fixed search space, or None to infer it from the completed trials.
+        independent_sampler: sampler of the fallbacks (default ``RandomSampler(seed)``).
+        warn_independent_sampling: warn once per fallback reason and on a restart.
     """
 
     _optimizer_cls = WOA
     _optimizer_params = ("population_size", "max_iter", "variant", "b")
+    _parameter_constraints = PopulationSampler._constraints(WOA, _optimizer_params)
 
     def __init__(
         self,
-        population_size: int = 50,
-        max_iter: int = 500,
+        population_size: int = DEFAULTS["population_size"],
+        max_iter: int = DEFAULTS["max_iter"],
         *,
         variant: str = "reference",
         b: float = 1.0,
@@ -288,16 +517,17 @@ class PSOSampler(PopulationSampler):
         "velocity_clamp",
         "bound_handling",
     )
+    _parameter_constraints = PopulationSampler._constraints(PSO, _optimizer_params)
 
     def __init__(
         self,
-        population_size: int = 50,
-        max_iter: int = 500,
+        population_size: int = DEFAULTS["population_size"],
+        max_iter: int = DEFAULTS["max_iter"],
         *,
-        w: float = 0.7298,
-        w_end: float | None = None,
-        c1: float = 1.49618,
-        c2: float = 1.49618,
+        w: float = CONSTRICTION["w"],
+        w_end: float | None = CONSTRICTION["w_end"],
+        c1: float = CONSTRICTION["c1"],
+        c2: float = CONSTRICTION["c2"],
         velocity_clamp: float | None = 0.2,
         bound_handling: str = "clip_zero",
         seed: int | None = None,

@@ -19,10 +19,12 @@ update would already have moved there.
 
 from __future__ import annotations
 
+from typing import Any, ClassVar
+
 import numpy as np
 
-from ppps_bench.optim._validation import check_choice, check_float
-from ppps_bench.optim.base import OptimizerState, PopulationOptimizer
+from ppps_bench.checks import POSITIVE, one_of
+from ppps_bench.optim.base import DEFAULTS, OptimizerState, PopulationOptimizer
 
 WOA_VARIANTS = ("reference", "whole_vector")
 
@@ -75,11 +77,16 @@ class WOA(PopulationOptimizer):
     """
 
     algorithm = "woa"
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        **PopulationOptimizer._parameter_constraints,
+        "variant": [one_of(*WOA_VARIANTS)],
+        "b": [POSITIVE],
+    }
 
     def __init__(
         self,
-        population_size: int = 50,
-        max_iter: int = 500,
+        population_size: int = DEFAULTS["population_size"],
+        max_iter: int = DEFAULTS["max_iter"],
         *,
         variant: str = "reference",
         b: float = 1.0,
@@ -89,6 +96,8 @@ class WOA(PopulationOptimizer):
         nan_policy: str = "raise",
         seed: int | np.random.Generator | None = None,
     ) -> None:
+        self.variant = variant
+        self.b = b
         super().__init__(
             population_size,
             max_iter,
@@ -98,12 +107,6 @@ class WOA(PopulationOptimizer):
             nan_policy=nan_policy,
             seed=seed,
         )
-        self.variant = variant
-        self.b = b
-
-    def _validate_algorithm_params(self) -> None:
-        check_choice("variant", self.variant, WOA_VARIANTS)
-        check_float("b", self.b, 0.0, low_open=True)
 
     def _move(self, state: OptimizerState, t: int, rng: np.random.Generator) -> np.ndarray:
         assert state.best_x is not None

@@ -1,15 +1,18 @@
-"""``python -m ppps_bench +experiment=NAME [overrides]``: run, print, and track one experiment.
+"""``python -m ppps_bench`` (or ``ppps-bench``): run, print and track one experiment.
 
 ``-m`` runs a multirun (seed sweeps, ``+hparams_search=...`` Optuna sweeps); the task returns
-``cfg.optimized_metric`` so sweepers can optimize it.
+``cfg.optimized_metric`` so that sweepers can optimize it. Everything a job will use is checked
+before any work (:mod:`.preflight`): a bad value ends the command with one line naming its
+override path and exit code 2.
 """
 
 from __future__ import annotations
 
+import json
+import os
+import signal
 import sys
-import warnings
-from collections.abc import Iterator
-from contextlib import AbstractContextManager, contextmanager, nullcontext
+import time
 from pathlib import Path
 from typing import Any
 
@@ -17,151 +20,160 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
-from rich.console import Console
-from rich.table import Table
 
-from ppps_bench import paper
-from ppps_bench.axes import POSE_AXES
 from ppps_bench.config import CONF_PATH, CONFIG_NAME, HYDRA_WHITELIST
-from ppps_bench.pipeline.experiment import ConfigError, Result, build_components, convergence, run
+from ppps_bench.pipeline.experiment import (
+    Components,
+    ConfigError,
+    build_components,
+    convergence,
+    run,
+)
 from ppps_bench.pipeline.outputs import write_outputs
-from ppps_bench.pipeline.tracking import RunTracker, flatten, git_info, parent_run_id
-from ppps_bench.progress import reporting
+from ppps_bench.pipeline.preflight import check_run, refuse
+from ppps_bench.pipeline.secrets import redact, redact_file, redact_hydra_folder
+from ppps_bench.pipeline.sweeper import RUN_ID_FILE, STUDY_ENV, TRIAL_ENV
+from ppps_bench.pipeline.terminal import (
+    console,
+    job_line,
+    metrics_text,
+    one_line_warnings,
+    print_result,
+    progress_context,
+)
+from ppps_bench.pipeline.tracking import (
+    RunTracker,
+    configure_environment,
+    flatten,
+    git_info,
+    sweep_state,
+)
+
+#: what a job writes in its output folder for the sweep summary
+JOB_FILE = "job.json"
+#: config subtrees whose values a person compares between runs (logged as MLflow params)
+PARAM_KEYS = ("seed", "dataset", "trajectory", "guard", "model")
+#: keys never logged as params: class paths, the seed again, objects built from other keys
+EXCLUDED = ("_target_", "random_state", "mechanism", "path")
 
 
-def progress_context(console: Console, enabled: bool) -> AbstractContextManager[Any]:
-    """A rich progress bar fed by :func:`ppps_bench.progress.report` (iteration, best fitness)."""
-    if not enabled:
-        return nullcontext()
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    progress = Progress(
-        TextColumn("fit"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("best fitness {task.fields[best]:.3e}"),
-        TimeElapsedColumn(),
-        console=console,
-        transient=False,
-    )
-    task = progress.add_task("fit", total=None, best=float("nan"))
-
-    def update(iteration: int, total: int, best: float) -> None:
-        if not progress.live.is_started:  # only models that iterate get a bar
-            progress.start()
-        progress.update(task, completed=iteration, total=total, best=best)
-
-    @contextmanager
-    def bar() -> Iterator[None]:
-        try:
-            with reporting(update):
-                yield
-        finally:
-            progress.stop()
-
-    return bar()
+def comparable_params(cfg: DictConfig) -> dict[str, str]:
+    """The params of a run: model hyper-parameters, cell, dataset, trajectory, seed, guard."""
+    tree = OmegaConf.to_container(cfg, resolve=True)
+    assert isinstance(tree, dict)
+    picked: dict[str, Any] = {k: tree[k] for k in PARAM_KEYS if k in tree}
+    picked["cell"] = tree["cell"]["name"]
+    picked["cell.errors.scale"] = tree["cell"]["errors"]["scale"]
+    flat = flatten(picked)
+    return {k: v for k, v in flat.items() if not any(part in EXCLUDED for part in k.split("."))}
 
 
-def print_result(console: Console, cfg: DictConfig, result: Result) -> None:
-    m = result.score.metrics
-    title = (
-        f"{cfg.name}: model {type(result.model).__name__}, cell {result.cell.name}, "
-        f"seed {cfg.seed}, fit {result.fit_seconds:.2f} s"
-    )
-    table = Table(title=title)
-    table.add_column("axis")
-    for col in ("mean before", "mean after", "impr. %", "paper %"):
-        table.add_column(col, justify="right")
-    for col in ("max before", "max after", "impr. %", "paper %"):
-        table.add_column(col, justify="right", style="dim")
-    for row in paper_beside(m):
-        table.add_row(*row)
-    console.print(table)
-    console.print(
-        f"mean pose accuracy improvement: {m['improvement/mean_pose_pct']:.2f} % "
-        f"(paper {paper.PAPER_RESULTS['improvement/mean_pose_pct']} %)"
-    )
-    console.print(
-        f"mean position error: {m['before/mean_position_error_mm']:.4f} -> "
-        f"{m['after/mean_position_error_mm']:.4f} mm (paper "
-        f"{paper.PAPER_RESULTS['before/mean_position_error_mm']} -> "
-        f"{paper.PAPER_RESULTS['after/mean_position_error_mm']} mm)"
-    )
-
-
-def paper_beside(metrics: dict[str, float]) -> list[list[str]]:
-    """Per axis: mean before, after, improvement, paper; max before, after, improvement, paper."""
-    rows = []
-    for a in POSE_AXES:
-        unit = "mm" if a in "xyz" else "deg"
-        row = [f"{a} [{unit}]"]
-        for stat in ("mean", "max"):
-            theirs = paper.PAPER_RESULTS.get(f"improvement/{stat}_{a}_pct")
-            row += [
-                f"{metrics[f'before/{stat}_abs_{a}']:.4g}",
-                f"{metrics[f'after/{stat}_abs_{a}']:.3g}",
-                f"{metrics[f'improvement/{stat}_{a}_pct']:.1f}",
-                "—" if theirs is None else f"{theirs:.1f}",
-            ]
-        rows.append(row)
-    return rows
-
-
-def _one_line_warning(message: Any, category: Any, *args: Any, **kwargs: Any) -> None:
-    print(f"warning ({category.__name__}): {message}", file=sys.stderr)
-
-
-def run_tags(cfg: DictConfig, components: Any) -> dict[str, str]:
+def run_identity(cfg: DictConfig, components: Components) -> tuple[str, dict[str, str]]:
+    """The run name (``<model>-<cell>-s<seed>[-t<trial>]``) and its tags."""
+    choices = HydraConfig.get().runtime.choices
+    model = str(choices.get("model") or type(components.model).__name__)
+    trial = os.environ.get(TRIAL_ENV)
+    name = f"{model}-{components.cell_spec.name}-s{cfg.seed}" + (f"-t{trial}" if trial else "")
     tags = {
         "experiment": str(cfg.name),
         "model": type(components.model).__name__,
-        "model_config": str(HydraConfig.get().runtime.choices.get("model", "")),
+        "model_config": model,
+        "model_label": str(getattr(components.model, "label", type(components.model).__name__)),
         "cell": components.cell_spec.name,
         "seed": str(cfg.seed),
         "trajectory": components.trajectory_spec.kind,
     }
+    if trial is not None:
+        tags |= {"optuna.trial_number": trial, "optuna.study_name": os.environ.get(STUDY_ENV, "")}
     tags |= git_info()
     tags |= {str(k): str(v) for k, v in (cfg.get("tags") or {}).items()}
-    return tags
+    return name, tags
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")  # closes the MLflow run KILLED
 
 
 def task(cfg: DictConfig) -> float:
-    """The Hydra task: validate, run, print, track; returns ``cfg.optimized_metric``."""
-    console = Console(width=None if sys.stdout.isatty() else 120)
-    warnings.showwarning = _one_line_warning
-    try:
-        components = build_components(cfg)
-    except ConfigError as exc:
-        print(f"ppps-bench: config error: {exc}", file=sys.stderr)
-        sys.exit(2)
+    """The Hydra task: check, run, print, track; returns ``cfg.optimized_metric``."""
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    out = console()
+    one_line_warnings()
     hc = HydraConfig.get()
-    parent = parent_run_id(hc.sweep.dir) if hc.mode == RunMode.MULTIRUN else None
-    run_name = f"{cfg.name}-{hc.runtime.choices.get('model', 'model')}-seed{cfg.seed}"
+    multirun = hc.mode == RunMode.MULTIRUN
+    output_dir = Path(hc.runtime.output_dir)
+    redact_hydra_folder(output_dir)
     tracking = OmegaConf.to_container(cfg.tracking, resolve=True)
-    with RunTracker(tracking, run_name, run_tags(cfg, components), parent) as tracker:  # type: ignore[arg-type]
-        resolved = OmegaConf.to_container(cfg, resolve=True)
-        tracker.log_params(flatten(resolved))  # type: ignore[arg-type]
-        result = run(cfg, components, progress_context(console, bool(cfg.get("progress", True))))
-        print_result(console, cfg, result)
-        art = write_outputs(result, cfg, Path(hc.runtime.output_dir))
+    assert isinstance(tracking, dict)
+    configure_environment(bool(tracking.get("telemetry", False)))
+    try:  # a multirun's callback has already checked the sweep and every job
+        components = build_components(cfg) if multirun else check_run(cfg)
+    except ConfigError as exc:
+        refuse(exc)
+    state = sweep_state(hc.sweep.dir) if multirun else {}
+    if multirun:
+        redact_file(Path(hc.sweep.dir) / "multirun.yaml")
+    job = f"{hc.job.num + 1}/{state.get('n_jobs', '?')}" if multirun else ""
+    name, tags = run_identity(cfg, components)
+    tags["sweep_kind"] = state.get("kind", "single")
+    overrides = " ".join(o for o in hc.overrides.task if "env_set" not in o)
+    if multirun:
+        print(job_line(job, f"start {name}: {overrides}"), flush=True)
+    t0 = time.perf_counter()
+    with RunTracker(tracking, name, tags, state.get("parent_run_id")) as tracker:
+        if tracker.run_id:
+            (output_dir / RUN_ID_FILE).write_text(tracker.run_id)
+        tracker.log_params(comparable_params(cfg))
+        show_bar = bool(cfg.get("progress", True)) and not multirun
+        result = run(cfg, components, progress_context(out, show_bar))
         metrics = result.score.metrics
+        art = write_outputs(result, cfg, output_dir)
         tracker.log_metrics(metrics)
         curve = convergence(result.model)
         if curve is not None:
             tracker.log_series({"fit/best_fitness": curve})
         tracker.log_artifacts(art)
+    (output_dir / JOB_FILE).write_text(
+        json.dumps(
+            {
+                "label": tags["model_config"],
+                "seed": int(cfg.seed),
+                "trial": os.environ.get(TRIAL_ENV),
+                "params": overrides,
+                "metrics": metrics,
+            }
+        )
+    )
+    if multirun:
+        out.print(
+            job_line(
+                job, f"done {name} in {time.perf_counter() - t0:.1f} s: " + metrics_text(metrics)
+            )
+        )
+    else:
+        title = (
+            f"{cfg.name}: model {type(result.model).__name__}, cell {result.cell.name}, "
+            f"seed {cfg.seed}, fit {result.fit_seconds:.2f} s"
+        )
+        print_result(out, title, metrics)
         if tracker.run_id:
-            console.print(f"MLflow run {tracker.run_id} in {tracking['uri']}")  # type: ignore[index]
+            out.print(redact(f"MLflow run {tracker.run_id} in {tracking['uri']}"))
     metric = cfg.get("optimized_metric")
-    if metric is None:
-        return float("nan")
-    if metric not in metrics:
-        raise KeyError(f"optimized_metric {metric!r} is not a logged metric; see DESIGN.md §6")
-    return float(metrics[metric])
+    return float("nan") if metric is None else float(metrics[metric])
 
 
-main = hydra.main(
+_hydra_main = hydra.main(
     config_path=CONF_PATH,
     config_name=CONFIG_NAME,
     execution_whitelist=list(HYDRA_WHITELIST),
 )(task)
+
+
+def main() -> None:
+    """Entry point of ``python -m ppps_bench`` and the ``ppps-bench`` console script."""
+    _hydra_main()
+
+
+if __name__ == "__main__":
+    main()
+    sys.exit(0)

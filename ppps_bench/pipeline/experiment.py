@@ -80,7 +80,7 @@ def _full_key(exc: BaseException, default: str) -> str:
 def parameter_error(path: str, exc: ParameterError) -> ConfigError:
     """``exc`` raised by the object built at config ``path``, as a :class:`ConfigError`."""
     key = f"{path}.{exc.param}"
-    return ConfigError(key, f"{key} must be {exc.allowed}, got {exc.value!r}")
+    return ConfigError(key, f"{key}{exc.describe()}")
 
 
 def _build(cfg: DictConfig, key: str) -> Any:
@@ -134,7 +134,7 @@ def build_components(cfg: DictConfig) -> Components:
     try:
         check_params("config", {"seed": [SEED]}, {"seed": cfg.get("seed")})
     except ParameterError as exc:
-        raise ConfigError("seed", f"seed must be {exc.allowed}, got {exc.value!r}") from None
+        raise ConfigError("seed", f"seed{exc.describe()}") from None
     parts: dict[str, Any] = {}
     for key, cls in COMPONENTS.items():
         parts[key] = _build(cfg, key)

@@ -1,14 +1,26 @@
-"""MLflow tracking: one run per job, nested under one parent run per multirun.
+"""MLflow tracking: one run per job, nested under one parent run per worker's multirun.
 
 Uses :class:`mlflow.tracking.MlflowClient` directly (no global "active run"), so runs from
-separate processes (the joblib launcher, several hosts sharing a store) never mix. A run that
-raises ends ``FAILED`` with ``traceback.txt`` as an artifact; Ctrl-C ends it ``KILLED``.
+separate processes (the joblib launcher, several workers or hosts sharing a store) never mix.
+
+Run states are true: a run that raises ends ``FAILED`` with ``traceback.txt``; Ctrl-C or
+SIGTERM ends it ``KILLED``; a run whose process died (SIGKILL, power loss) is closed ``KILLED``
+with an end time by the next run started on the same host (tags ``host``, ``pid``,
+``pid_start``). A sweep's parent ends ``FAILED`` when the sweep crashed or any job failed, with
+``sweep/n_failed`` and an ``error`` tag. Parameters, tags and artifacts are redacted
+(:mod:`.secrets`). MLflow's telemetry is off unless ``tracking.telemetry=true``.
 """
 
 from __future__ import annotations
 
+import getpass
 import json
+import logging
+import os
+import random
+import socket
 import subprocess
+import sys
 import time
 import traceback
 from collections.abc import Iterable, Mapping
@@ -18,14 +30,35 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
-PARENT_FILE = ".mlflow_parent_run_id"
+from ppps_bench.pipeline.secrets import redact, redact_file
+
+#: the sweep's state for its jobs, in the sweep folder: parent run id, job count, kind
+SWEEP_FILE = ".ppps_sweep.json"
 MAX_PARAMS_PER_BATCH = 100
 MAX_METRICS_PER_BATCH = 1000
 MAX_PARAM_CHARS = 6000
+MAX_TAG_CHARS = 5000
+#: the experiment tag with which MLflow 3 opens an experiment in model-training mode
+#: (read by the UI as ``mlflow.experimentKind``; ``genai_development`` is the other mode)
+EXPERIMENT_KIND = {"mlflow.experimentKind": "custom_model_development"}
+
+
+def configure_environment(telemetry: bool = False) -> None:
+    """MLflow's telemetry off unless ``tracking.telemetry=true``, and a short HTTP retry
+    budget: a dead tracking server fails a run in seconds, not minutes. Call before the first
+    MLflow client is made."""
+    os.environ["MLFLOW_DISABLE_TELEMETRY"] = "false" if telemetry else "true"
+    if not telemetry:
+        os.environ.setdefault("DO_NOT_TRACK", "true")
+    for name in ("mlflow", "alembic"):  # store creation and migrations talk at INFO
+        logging.getLogger(name).setLevel(logging.WARNING)
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "2")
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR", "1")
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", "15")
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
-    """``{"a": {"b": 1}}`` -> ``{"a.b": "1"}``; values cut to MLflow's 6000 characters."""
+    """``{"a": {"b": 1}}`` -> ``{"a.b": "1"}``; values redacted and cut to 6000 characters."""
     out: dict[str, str] = {}
     for key, value in tree.items():
         name = f"{prefix}{key}"
@@ -33,7 +66,7 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
             out.update(flatten(value, f"{name}."))
         else:
             text = json.dumps(value) if isinstance(value, list | dict) else str(value)
-            out[name] = text[:MAX_PARAM_CHARS]
+            out[name] = redact(text)[:MAX_PARAM_CHARS]
     return out
 
 
@@ -50,14 +83,66 @@ def git_info(root: str | Path | None = None) -> dict[str, str]:
         commit = git("rev-parse", "HEAD")
         dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
     except (OSError, subprocess.SubprocessError):
-        return {"git_commit": "unknown", "git_dirty": "unknown"}
-    return {"git_commit": commit, "git_dirty": str(dirty).lower()}
+        return {"git_dirty": "unknown"}
+    return {"mlflow.source.git.commit": commit, "git_dirty": str(dirty).lower()}
 
 
-def _client(uri: str) -> Any:
+def _process_start(pid: int) -> str:
+    """Start time of process ``pid`` in clock ticks since boot ('' where /proc is missing)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return ""
+    return stat.rsplit(")", 1)[1].split()[19]
+
+
+def process_tags() -> dict[str, str]:
+    """Who runs this: host, pid and the pid's start time (so a reused pid is not mistaken)."""
+    pid = os.getpid()
+    return {
+        "host": socket.gethostname(),
+        "pid": str(pid),
+        "pid_start": _process_start(pid),
+        "mlflow.user": getpass.getuser(),
+        "mlflow.source.name": "ppps_bench",
+        "mlflow.source.type": "LOCAL",
+    }
+
+
+def _alive(pid: int, start: str) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return not start or _process_start(pid) == start
+
+
+def _retry(fn: Any, attempts: int = 8) -> Any:
+    """``fn()`` retried with jitter: racing workers create the same SQLite tables."""
+    for attempt in range(attempts):
+        try:
+            return fn()
+        except Exception:
+            if attempt == attempts - 1:
+                raise
+            time.sleep(random.uniform(0.05, 0.3) * (attempt + 1))
+    raise AssertionError("unreachable")
+
+
+def open_client(uri: str) -> Any:
+    """An ``MlflowClient`` on ``uri`` whose store exists (created once, even by racing jobs)."""
+    if uri.startswith("sqlite:///"):
+        Path(uri.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
     from mlflow.tracking import MlflowClient
 
-    return MlflowClient(tracking_uri=uri)
+    def make() -> Any:
+        client = MlflowClient(tracking_uri=uri)
+        client.search_experiments(max_results=1)  # forces the store's schema creation
+        return client
+
+    return _retry(make)
 
 
 def _artifact_uri(location: str | None) -> str | None:
@@ -71,22 +156,51 @@ def _artifact_uri(location: str | None) -> str | None:
 
 
 def ensure_experiment(client: Any, name: str, artifact_location: str | None) -> str:
-    """Experiment id of ``name``, created with ``artifact_location`` if missing (race-safe)."""
-    experiment = client.get_experiment_by_name(name)
-    if experiment is not None:
-        return experiment.experiment_id
-    try:
-        return client.create_experiment(name, artifact_location=_artifact_uri(artifact_location))
-    except Exception:  # another process created it first
+    """Experiment id of ``name`` (created in model-training mode if missing, race-safe);
+    MLflow's automatic, empty ``Default`` experiment is deleted so it does not show."""
+
+    def get_or_create() -> str:
         experiment = client.get_experiment_by_name(name)
-        if experiment is None:
-            raise
-        return experiment.experiment_id
+        if experiment is not None:
+            return experiment.experiment_id
+        return client.create_experiment(
+            name, artifact_location=_artifact_uri(artifact_location), tags=EXPERIMENT_KIND
+        )
+
+    experiment_id = _retry(get_or_create)
+    default = client.get_experiment_by_name("Default")
+    if default is not None and name != "Default" and default.lifecycle_stage == "active":
+        if not client.search_runs([default.experiment_id], max_results=1):
+            try:
+                client.delete_experiment(default.experiment_id)
+            except Exception:  # another process deleted it first
+                pass
+    return experiment_id
 
 
-def _prepare_store(uri: str) -> None:
-    if uri.startswith("sqlite:///"):
-        Path(uri.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+def close_dead_runs(client: Any, experiment_id: str) -> list[str]:
+    """Close ``KILLED`` the runs left RUNNING by a dead process on this host; their names."""
+    host = socket.gethostname()
+    runs = client.search_runs(
+        [experiment_id],
+        filter_string=f"attributes.status = 'RUNNING' AND tags.host = '{host}'",
+        max_results=1000,
+    )
+    closed = []
+    for run in runs:
+        tags = run.data.tags
+        if not tags.get("pid", "").isdigit() or _alive(int(tags["pid"]), tags.get("pid_start", "")):
+            continue
+        client.set_tag(run.info.run_id, "error", "process died while the run was RUNNING")
+        client.set_terminated(run.info.run_id, "KILLED")
+        closed.append(run.info.run_name or run.info.run_id)
+    if closed:
+        print(
+            f"closed {len(closed)} run(s) KILLED that a dead process had left RUNNING: "
+            f"{', '.join(closed)}",
+            file=sys.stderr,
+        )
+    return closed
 
 
 class RunTracker:
@@ -105,23 +219,24 @@ class RunTracker:
         self.tags = dict(tags)
         self.parent_run_id = parent_run_id
         self.run_id: str | None = None
+        self.experiment_id: str | None = None
         self.client: Any = None
 
     def __enter__(self) -> RunTracker:
         if not self.enabled:
             return self
-        uri = str(self.tracking["uri"])
-        _prepare_store(uri)
-        self.client = _client(uri)
-        exp_id = ensure_experiment(
+        self.client = open_client(str(self.tracking["uri"]))
+        self.experiment_id = ensure_experiment(
             self.client,
             str(self.tracking["experiment_name"]),
             self.tracking.get("artifact_location"),
         )
-        tags = dict(self.tags)
+        close_dead_runs(self.client, self.experiment_id)
+        tags = {k: redact(str(v))[:MAX_TAG_CHARS] for k, v in self.tags.items()}
+        tags |= process_tags()
         if self.parent_run_id:
             tags["mlflow.parentRunId"] = self.parent_run_id
-        run = self.client.create_run(exp_id, run_name=self.run_name, tags=tags)
+        run = self.client.create_run(self.experiment_id, run_name=self.run_name, tags=tags)
         self.run_id = run.info.run_id
         return self
 
@@ -133,9 +248,12 @@ class RunTracker:
         elif issubclass(exc_type, KeyboardInterrupt):
             self.client.set_terminated(self.run_id, "KILLED")
         else:
-            text = "".join(traceback.format_exception(exc_type, exc, tb))
+            text = redact("".join(traceback.format_exception(exc_type, exc, tb)))
             try:
                 self.client.log_text(self.run_id, text, "traceback.txt")
+                self.client.set_tag(
+                    self.run_id, "error", redact(f"{exc_type.__name__}: {exc}")[:500]
+                )
             finally:
                 self.client.set_terminated(self.run_id, "FAILED")
         return False
@@ -145,7 +263,7 @@ class RunTracker:
             return
         from mlflow.entities import Param
 
-        items = [Param(k, v) for k, v in params.items()]
+        items = [Param(k, redact(str(v))[:MAX_PARAM_CHARS]) for k, v in params.items()]
         for i in range(0, len(items), MAX_PARAMS_PER_BATCH):
             self.client.log_batch(self.run_id, params=items[i : i + MAX_PARAMS_PER_BATCH])
 
@@ -169,48 +287,113 @@ class RunTracker:
 
     def log_artifacts(self, directory: str | Path) -> None:
         if self.enabled:
+            for path in Path(directory).rglob("*.yaml"):
+                redact_file(path)
             self.client.log_artifacts(self.run_id, str(directory))
 
     def set_tags(self, tags: Mapping[str, str]) -> None:
         if self.enabled:
             for key, value in tags.items():
-                self.client.set_tag(self.run_id, key, value)
+                self.client.set_tag(self.run_id, key, redact(str(value))[:MAX_TAG_CHARS])
+
+
+def sweep_state(sweep_dir: str | Path) -> dict[str, Any]:
+    """What :class:`MlflowSweepCallback` wrote for the jobs (``{}`` outside a sweep)."""
+    path = Path(sweep_dir) / SWEEP_FILE
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def sweep_kind(config: DictConfig) -> str:
+    """``optuna`` for a study sweep, ``seeds`` when only the seed varies, else ``grid``."""
+    from ppps_bench.pipeline.preflight import STUDY_SWEEPER, job_overrides
+
+    if str(config.hydra.sweeper.get("_target_")) == STUDY_SWEEPER:
+        return "optuna"
+    values: dict[str, set[str]] = {}
+    for job in job_overrides(config):
+        for override in job:
+            key, _, value = override.partition("=")
+            values.setdefault(key, set()).add(value)
+    varying = {k for k, v in values.items() if len(v) > 1}
+    return "seeds" if varying <= {"seed"} else "grid"
+
+
+def job_rows(sweep_dir: str | Path) -> list[dict[str, Any]]:
+    """The ``job.json`` every finished job of the sweep wrote in its folder."""
+    rows = []
+    for path in sorted(Path(sweep_dir).glob("*/job.json")):
+        row = json.loads(path.read_text())
+        rows.append(row | {"ok": True})
+    return rows
 
 
 class MlflowSweepCallback(Callback):
-    """Hydra callback: a parent MLflow run per multirun; jobs find its id in the sweep dir.
+    """Hydra callback of a multirun: checks every job before any starts, then keeps a parent
+    MLflow run whose id the jobs find in the sweep folder, and closes it with its true state.
 
-    It also creates the folder of an Optuna SQLite storage before the sweeper opens it.
+    Each worker process of a shared Optuna study has its own sweep folder and its own parent.
     """
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        storage = OmegaConf.select(config, "hydra.sweeper.storage", default=None)
-        if isinstance(storage, str):  # an Optuna SQLite study needs its folder
-            _prepare_store(storage)
+        from ppps_bench.pipeline.experiment import ConfigError
+        from ppps_bench.pipeline.preflight import check_multirun, refuse
+
+        self._tracker: RunTracker | None = None
         tracking = OmegaConf.to_container(config.tracking, resolve=True)
-        if not tracking.get("enabled"):  # type: ignore[union-attr]
-            return
+        configure_environment(bool(tracking.get("telemetry", False)))  # type: ignore[union-attr]
+        try:
+            self._n_jobs = check_multirun(config)
+        except ConfigError as exc:
+            refuse(exc)
         sweep_dir = Path(config.hydra.sweep.dir)
         sweep_dir.mkdir(parents=True, exist_ok=True)
-        tags = {"sweep": "true", "experiment": str(config.name)} | git_info()
-        self._tracker = RunTracker(tracking, f"{config.name}-sweep", tags)  # type: ignore[arg-type]
-        self._tracker.__enter__()
-        (sweep_dir / PARENT_FILE).write_text(str(self._tracker.run_id))
+        self._kind = sweep_kind(config)
+        n_jobs = int(config.hydra.sweeper.n_trials) if self._kind == "optuna" else self._n_jobs
+        print(f"multirun {config.name}: {n_jobs} job(s) ({self._kind}) in {sweep_dir}", flush=True)
+        state: dict[str, Any] = {"n_jobs": n_jobs, "kind": self._kind, "parent_run_id": None}
+        if tracking.get("enabled"):  # type: ignore[union-attr]
+            tags = {"sweep": "true", "sweep_kind": self._kind, "experiment": str(config.name)}
+            tags |= git_info()
+            name = f"{config.name}-{self._kind}-{time.strftime('%Y-%m-%dT%H:%M:%S')}"
+            self._tracker = RunTracker(tracking, name, tags)  # type: ignore[arg-type]
+            self._tracker.__enter__()
+            state["parent_run_id"] = self._tracker.run_id
+        (sweep_dir / SWEEP_FILE).write_text(json.dumps(state))
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        exc_type, exc, _ = sys.exc_info()
+        if not hasattr(self, "_kind"):
+            return  # refused before the sweep began
+        self._print_summary(config)
         tracker = getattr(self, "_tracker", None)
-        if tracker is None or not tracker.enabled:
+        if tracker is None or not tracker.enabled or tracker.run_id is None:
             return
-        children = tracker.client.search_runs(
-            [tracker.client.get_run(tracker.run_id).info.experiment_id],
+        client = tracker.client
+        children = client.search_runs(
+            [tracker.experiment_id],
             filter_string=f"tags.mlflow.parentRunId = '{tracker.run_id}'",
+            max_results=10000,
         )
         failed = [r for r in children if r.info.status != "FINISHED"]
-        tracker.set_tags({"n_jobs": str(len(children)), "n_failed": str(len(failed))})
-        tracker.client.set_terminated(tracker.run_id, "FAILED" if failed else "FINISHED")
+        tracker.log_metrics({"sweep/n_jobs": len(children), "sweep/n_failed": len(failed)})
+        if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
+            status, error = "KILLED", "interrupted"
+        elif exc_type is not None and not (issubclass(exc_type, SystemExit) and not exc.code):
+            status, error = "FAILED", f"{exc_type.__name__}: {exc}"
+        elif failed:
+            status, error = "FAILED", f"{len(failed)} of {len(children)} job(s) did not finish"
+        else:
+            status, error = "FINISHED", ""
+        if error:
+            tracker.set_tags({"error": error[:500]})
+        client.set_terminated(tracker.run_id, status)
 
+    def _print_summary(self, config: DictConfig) -> None:
+        from ppps_bench.pipeline.terminal import console, summary_table
 
-def parent_run_id(sweep_dir: str | Path) -> str | None:
-    """The parent run id written by :class:`MlflowSweepCallback`, if any."""
-    path = Path(sweep_dir) / PARENT_FILE
-    return path.read_text().strip() if path.exists() else None
+        rows = job_rows(config.hydra.sweep.dir)
+        direction = str(config.hydra.sweeper.get("direction", "minimize"))
+        for row in rows:
+            row["direction"] = direction
+        metric = config.get("optimized_metric")
+        console().print(summary_table(rows, self._kind, metric))

@@ -7,12 +7,13 @@ logs them), then per preset Figs. 11-14 and the headline table (statistics of wh
 logged; nothing is refitted or rescored). A missing store, experiment or preset is an error
 that names the command producing it (exit code 1)::
 
-    python -m ppps_bench.report --errors paper tracker --name paper_reproduction
+    python -m ppps_bench.report --cells paper tracker --name paper_reproduction
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -23,6 +24,7 @@ import pandas as pd
 
 from ppps_bench import paper
 from ppps_bench.axes import DRIVES, POSE_AXES
+from ppps_bench.config import default_tracking_uri
 from ppps_bench.kinematics.mechanism import JOINT_AXES, Mechanism
 from ppps_bench.kinematics.sensitivity import sensitivity_poses, sensitivity_study
 from ppps_bench.kinematics.structural_errors import BLOCKS
@@ -65,8 +67,6 @@ from ppps_bench.report.tables import (
     wilcoxon_table,
 )
 
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_TRACKING_URI = f"sqlite:///{PROJECT_ROOT / 'outputs' / 'mlflow' / 'mlflow.db'}"
 MAX_REPORT_BYTES = 5 * 1024 * 1024
 NO_COMPENSATION = "NoCompensation"
 
@@ -99,11 +99,11 @@ class Preset:
 
 # ---------------------------------------------------------------- loading
 def load_presets(
-    client: object, uri: str, experiment_name: str, run_experiment: str, errors: Sequence[str]
+    client: object, uri: str, experiment_name: str, run_experiment: str, cells: Sequence[str]
 ) -> list[Preset]:
     """One :class:`Preset` per name; every missing preset is reported in one error."""
     presets, problems = [], []
-    for name in errors:
+    for name in cells:
         try:
             runs = load_runs(client, experiment_name, run_experiment, name, uri)
         except ReportError as exc:
@@ -275,7 +275,7 @@ def provenance(preset: Preset) -> str:
     meta = [r for r in runs if r.model in METAHEURISTIC_MODELS]
     commits = sorted({(r.tags.get("git_commit", "?"), r.tags.get("git_dirty", "?")) for r in runs})
     items = {
-        "error preset": f"`{preset.name}`",
+        "cell preset": f"`{preset.name}`",
         "runs": f"{len(runs)} FINISHED multirun children"
         + (
             f" ({preset.dropped} older duplicates of a model/seed ignored)"
@@ -488,7 +488,7 @@ def error_bars_section(preset: Preset, out: Path) -> str:
 def preset_section(preset: Preset, artifacts: Artifacts, out: Path) -> str:
     """Everything for one error preset."""
     parts = [
-        f"## Error preset `{preset.name}`",
+        f"## Cell preset `{preset.name}`",
         provenance(preset),
         results_section(preset),
         "### Figures",
@@ -503,9 +503,7 @@ def preset_section(preset: Preset, artifacts: Artifacts, out: Path) -> str:
 # ---------------------------------------------------------------- the report
 def portable_uri(uri: str) -> str:
     """A SQLite URI under the project root, written relative to it (no machine paths)."""
-    from ppps_bench.pipeline.config import project_root
-
-    root = project_root().rstrip("/") + "/"
+    root = os.getcwd().rstrip("/") + "/"
     prefix = "sqlite:///"
     if uri.startswith(prefix) and uri[len(prefix) :].startswith(root):
         return prefix + uri[len(prefix) + len(root) :]
@@ -518,7 +516,7 @@ def header_section(args: argparse.Namespace, presets: Sequence[Preset]) -> str:
     command = (
         f"python -m ppps_bench.report --tracking-uri {uri} "
         f"--experiment-name {args.experiment_name} --run-experiment {args.run_experiment} "
-        f"--errors {' '.join(args.errors)} --name {args.name}"
+        f"--cells {' '.join(args.cells)} --name {args.name}"
     )
     return "\n\n".join(
         [
@@ -546,7 +544,7 @@ def build_report(args: argparse.Namespace) -> Path:
     """Write ``<out>/<name>/index.md`` and its figures; returns the index path."""
     client = open_store(args.tracking_uri)
     presets = load_presets(
-        client, args.tracking_uri, args.experiment_name, args.run_experiment, args.errors
+        client, args.tracking_uri, args.experiment_name, args.run_experiment, args.cells
     )
     out = Path(args.out) / args.name
     prepare_output(out)
@@ -567,17 +565,24 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         prog="python -m ppps_bench.report",
         description="Build the paper-reproduction report from tracked MLflow runs.",
     )
-    parser.add_argument("--tracking-uri", default=DEFAULT_TRACKING_URI, help="MLflow store")
+    parser.add_argument(
+        "--tracking-uri",
+        default=None,
+        help="MLflow store (default: the CLI's, tracking.uri of the composed config)",
+    )
     parser.add_argument("--experiment-name", default="ppps-bench", help="MLflow experiment")
     parser.add_argument(
         "--run-experiment", default="paper_comparison", help="`experiment` tag of the runs"
     )
     parser.add_argument(
-        "--errors", nargs="+", default=["paper", "tracker"], help="error presets, one section each"
+        "--cells", nargs="+", default=["paper", "tracker"], help="cell presets, one section each"
     )
     parser.add_argument("--name", default="paper_reproduction", help="report folder name")
     parser.add_argument("--out", default="reports", help="parent folder of the report")
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.tracking_uri is None:
+        args.tracking_uri = default_tracking_uri()
+    return args
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,7 +1,7 @@
 """Read the runs a report is made from: FINISHED multirun children of one experiment and preset.
 
 Runs are selected by MLflow experiment name and by the tags that :mod:`ppps_bench.cli` sets
-(``experiment`` = ``cfg.name``, ``errors`` = the preset). Only children of a multirun (runs with
+(``experiment`` = ``cfg.name``, ``cell`` = the cell preset). Only children of a multirun (runs with
 ``mlflow.parentRunId``) that ended ``FINISHED`` count. Nothing is recomputed: metrics come from
 the run, per-pose arrays from its CSV artifacts, curves from the metric history.
 """
@@ -64,9 +64,9 @@ class RunRecord:
         return MODEL_LABELS.get(self.model, self.model)
 
 
-def producing_command(run_experiment: str, errors: str) -> str:
+def producing_command(run_experiment: str, cell: str) -> str:
     """The experiment command that logs the runs a report section needs."""
-    return f"python -m ppps_bench +experiment={run_experiment} errors={errors}"
+    return f"python -m ppps_bench +experiment={run_experiment} cell={cell}"
 
 
 def open_store(uri: str) -> Any:
@@ -113,9 +113,9 @@ def _record(run: Any) -> RunRecord:
 
 
 def load_runs(
-    client: Any, experiment_name: str, run_experiment: str, errors: str, uri: str
+    client: Any, experiment_name: str, run_experiment: str, cell: str, uri: str
 ) -> list[RunRecord]:
-    """FINISHED multirun children with tags ``experiment=run_experiment`` and ``errors``.
+    """FINISHED multirun children with tags ``experiment=run_experiment`` and ``cell``.
 
     Raises :class:`ReportError` naming the command that produces them when there are none.
     """
@@ -123,10 +123,10 @@ def load_runs(
     if experiment is None:
         raise ReportError(
             f"no MLflow experiment {experiment_name!r} in {uri}: run "
-            f"{producing_command(run_experiment, errors)}"
+            f"{producing_command(run_experiment, cell)}"
         )
     query = (
-        f"tags.experiment = '{run_experiment}' AND tags.errors = '{errors}' "
+        f"tags.experiment = '{run_experiment}' AND tags.cell = '{cell}' "
         "AND attributes.status = 'FINISHED'"
     )
     found = [
@@ -136,8 +136,8 @@ def load_runs(
     ]
     if not found:
         raise ReportError(
-            f"no FINISHED runs with experiment={run_experiment}, errors={errors} in {uri}: "
-            f"run {producing_command(run_experiment, errors)}"
+            f"no FINISHED runs with experiment={run_experiment}, cell={cell} in {uri}: "
+            f"run {producing_command(run_experiment, cell)}"
         )
     return found
 

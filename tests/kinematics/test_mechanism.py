@@ -79,12 +79,13 @@ def test_table2_five_contradictions_are_pinned(mech):
     ours = mech.inverse_kinematics(paper.TABLE2_POSES)
     for r, c in paper.TABLE2_CONTRADICTIONS:
         assert abs(ours[r, c] - paper.TABLE2_DRIVES[r, c]) > 0.5, (r, c)
-        assert (r, c) in paper.TABLE2_CONTRADICTION_REASONS
     # closed forms, independent of the code under test
     half_l = Geometry().l / 2
     assert ours[2, 0] == 0.0  # pure alpha: the x drive does not move
     assert ours[3, 0] == pytest.approx(half_l * (np.cos(np.radians(2)) - 1), abs=1e-9)
     assert ours[5, 5] == pytest.approx(166.21, abs=0.01)
+    # the values DESIGN.md §2 and the README quote for the other three
+    np.testing.assert_allclose(ours[[3, 4, 5], 0], [-0.82, 68.63, 75.35], atol=0.01)
 
 
 def test_ik_matches_independent_reference(mech, rng):

@@ -35,9 +35,14 @@ def test_eq20_endpoints_and_timing():
     np.testing.assert_allclose(
         T[held, 3:], np.broadcast_to(paper.EQ20_ROTATION_DEG, T[held, 3:].shape)
     )
-    # the angle at mid-rotation is half its final value (quintic symmetry)
-    mid = paper_eq20(3, translation_mm=(0, 0, 0))
-    assert mid.shape == (3, 6)
+    # rotating phase: every angle is final * (10 tau^3 - 15 tau^4 + 6 tau^5), tau = t / T1,
+    # written out here independently of quintic(); at mid-rotation (tau = 1/2) that is half
+    tau = t[~held] / paper.EQ20_ROTATION_T
+    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    np.testing.assert_allclose(T[~held, 3:], s[:, None] * np.array(paper.EQ20_ROTATION_DEG))
+    mid = np.argmin(np.abs(tau - 0.5))
+    slope = 1.875 * np.diff(t)[0] / paper.EQ20_ROTATION_T  # |ds/dtau| <= 15/8 at tau = 1/2
+    assert np.all(np.abs(T[mid, 3:] / paper.EQ20_ROTATION_DEG - 0.5) <= slope)
 
 
 def test_eq20_exceeds_travel_and_feasible_variant_does_not(mech):

@@ -1,5 +1,7 @@
-"""Every learned model: accuracy on a smooth 6 -> 6 map, determinism, params, clone, save/load."""
+"""Every learned model: accuracy on a smooth 6 -> 6 map, determinism, params, clone, save/load;
+the registry (the named configs ``conf/model/*.yaml``)."""
 
+import inspect
 import warnings
 
 import joblib
@@ -8,15 +10,17 @@ import pytest
 import torch
 from sklearn.base import clone
 
+import ppps_bench.models as models
+from ppps_bench.checks import check_params
+from ppps_bench.config import build, compose, conf_options
 from ppps_bench.models import (
-    MODELS,
     PSORBF,
     WOARBF,
     GPCompensator,
+    Compensator,
     KinematicCalibration,
     MLPCompensator,
     NoCompensation,
-    Oracle,
     PolynomialRidge,
     RBFNetwork,
     load_model,
@@ -140,23 +144,45 @@ def test_mlp_file_holds_a_state_dict_not_a_module(fitted, tmp_path):
     assert isinstance(payload["state"]["module_state_dict"], bytes)
 
 
-def test_registry_names_and_defaults():
-    assert set(MODELS) == {
-        "rbf",
-        "pso_rbf",
-        "woa_rbf",
-        "mlp",
-        "gp",
-        "poly",
-        "kinematic_calibration",
-        "none",
-        "oracle",
+@pytest.fixture(scope="module")
+def registry():
+    """Every named model config, built as the pipeline builds it: name -> model."""
+    return {
+        name: build(compose([f"model={name}"]).model, _convert_="all")
+        for name in conf_options("model")
     }
-    assert MODELS["none"] is NoCompensation and MODELS["oracle"] is Oracle
-    for cls in MODELS.values():
-        model = cls()
+
+
+def test_every_model_config_builds_a_valid_labelled_estimator(registry):
+    assert registry, "conf/model/ holds no configs"
+    for name, model in registry.items():
+        cls = type(model)
+        assert callable(model.fit) and callable(model.predict), name
+        assert isinstance(cls.label, str) and cls.label, name
+        # the config's values meet the declared constraints, which cover every parameter
+        params = model.get_params(deep=False)
+        assert set(cls._parameter_constraints) == set(params), name
+        check_params(cls.__name__, cls._parameter_constraints, params)
         clone(model)
-        for value in model.get_params().values():
+
+
+def test_every_exported_model_class_has_a_config_and_its_own_label(registry):
+    exported = {
+        obj
+        for obj in vars(models).values()
+        if inspect.isclass(obj) and issubclass(obj, Compensator) and "label" in vars(obj)
+    }
+    configured = {type(m) for m in registry.values()}
+    assert exported == configured
+    labels = [cls.label for cls in exported]
+    assert len(set(labels)) == len(labels)
+    # the abstract bases have no display name of their own
+    assert "label" not in vars(Compensator) and "label" not in vars(models.MetaheuristicRBF)
+
+
+def test_default_parameters_are_plain_values(registry):
+    for cls in {type(m) for m in registry.values()}:
+        for value in cls().get_params().values():
             assert value is None or isinstance(value, int | float | str | bool | tuple | list)
 
 

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import inspect
 import math
+import time
+import warnings
+from collections import Counter
 
 import numpy as np
 import optuna
@@ -88,30 +91,93 @@ def test_batched_ask_tell_matches_direct_optimizer(sampler_cls, opt_cls):
         opt.tell(y)
 
 
-def test_extra_trial_while_generation_is_pending_is_independent():
-    study = optuna.create_study(sampler=WOASampler(POP, GENS, seed=0, search_space=SPACE))
-    trials = [study.ask(SPACE) for _ in range(POP + 1)]
-    key = "WOASampler:generation"
-    assert [key in study.trials[t.number].system_attrs for t in trials] == [True] * POP + [False]
-    for t in trials:
-        study.tell(t, objective(t))
-    nxt = study.ask(SPACE)
-    assert study.trials[nxt.number].system_attrs[key] == 1
+def record_of(study, sampler_cls):
+    return study._storage.get_study_system_attrs(study._study_id)[f"{sampler_cls.__name__}:state"]
 
 
 @pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
-def test_n_jobs_2_generations_match_direct_optimizer(sampler_cls, opt_cls):
-    study = optuna.create_study(sampler=sampler_cls(POP, 8, seed=0, search_space=SPACE))
-    study.optimize(objective, n_trials=POP * 8 + 4, n_jobs=2)
-    key = sampler_cls.__name__
-    owners = [
-        (t.system_attrs[f"{key}:generation"], t.system_attrs[f"{key}:index"])
-        for t in members(study, sampler_cls)
+def test_trial_beyond_the_population_closes_the_generation_and_folds_late_values(
+    sampler_cls, opt_cls
+):
+    key, late = sampler_cls.__name__, 2
+    study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=0, search_space=SPACE))
+    opt = opt_cls(POP, GENS, seed=0, nan_policy="inf").start(LO, HI)
+    gen0 = [study.ask(SPACE) for _ in range(POP)]
+    X0 = opt.ask()
+    y0 = sphere(X0)
+    for k, t in enumerate(gen0):
+        if k != late:
+            study.tell(t, float(y0[k]))
+    # slot `late` still runs: the next trial closes generation 0 with +inf there
+    opt.tell(np.where(np.arange(POP) == late, np.inf, y0))
+    gen1 = [study.ask(SPACE) for _ in range(POP)]
+    X1 = np.array([[t.params["x0"], t.params["x1"]] for t in gen1])
+    np.testing.assert_array_equal(X1, opt.ask())
+    attrs = [study.trials[t.number].system_attrs for t in gen1]
+    assert [(a[f"{key}:generation"], a[f"{key}:index"]) for a in attrs] == [
+        (1, k) for k in range(POP)
     ]
-    assert len(owners) == len(set(owners))
-    got = best_per_generation(study, sampler_cls)
-    assert len(got) >= 6
-    np.testing.assert_array_equal(got, direct_history(opt_cls, gens=8)[: len(got)])
+    assert record_of(study, sampler_cls)["pending"] == [gen0[late].number]
+    # the late value is the best of all: it becomes the leader before the next move
+    study.tell(gen0[late], -1.0)
+    y1 = sphere(X1)
+    for t, v in zip(gen1, y1, strict=True):
+        study.tell(t, float(v))
+    nxt = study.ask(SPACE)
+    opt.tell_late(late, X0[late], -1.0)
+    opt.tell(y1)
+    assert [nxt.params["x0"], nxt.params["x1"]] == opt.ask()[0].tolist()
+    assert opt.get_state().best_f == -1.0
+    assert record_of(study, sampler_cls)["pending"] == []
+    assert not study.sampler.fallback_counts
+
+
+@pytest.mark.parametrize("sampler_cls", [WOASampler, PSOSampler])
+def test_batched_ask_before_any_result_redraws_instead_of_falling_back(sampler_cls):
+    key = sampler_cls.__name__
+    study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=0, search_space=SPACE))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no fallback warning
+        trials = [study.ask(SPACE) for _ in range(2 * POP + 1)]
+    attrs = [study.trials[t.number].system_attrs for t in trials]
+    assert [a[f"{key}:generation"] for a in attrs] == [0] * POP + [1] * POP + [2]
+    X = np.array([[t.params["x0"], t.params["x1"]] for t in trials])
+    assert len(np.unique(X, axis=0)) == len(X)  # fresh draws, no move toward an unknown leader
+    assert np.all((X >= LO) & (X <= HI))
+    for t in trials:
+        study.tell(t, objective(t))
+    study.optimize(objective, n_trials=POP * 3)
+    assert not study.sampler.fallback_counts
+    # every value told late was folded in: the leader is the study's best
+    assert record_of(study, sampler_cls)["state"]["best_f"] <= min(
+        t.value for t in study.trials[: 2 * POP + 1]
+    )
+
+
+@pytest.mark.parametrize("sampler_cls", [WOASampler, PSOSampler])
+def test_n_jobs_4_every_trial_comes_from_a_generation(sampler_cls):
+    key, gens = sampler_cls.__name__, 30
+
+    def slow_objective(trial):
+        value = objective(trial)
+        time.sleep(0.001 * (1 + trial.number % 3))  # 4 trials really are in flight
+        return value
+
+    study = optuna.create_study(sampler=sampler_cls(POP, gens, seed=0, search_space=SPACE))
+    study.optimize(slow_objective, n_trials=POP * gens, n_jobs=4)
+    trials = study.trials
+    slots = [(t.system_attrs[f"{key}:generation"], t.system_attrs[f"{key}:index"]) for t in trials]
+    assert len(set(slots)) == len(trials)  # one trial per slot, none independent
+    counts = Counter(g for g, _ in slots)
+    assert all(counts[g] == POP for g in range(max(counts)))
+    assert not study.sampler.fallback_counts
+    # generations overlapped: some trial finished after a trial of the next generation began
+    gen = {t.number: g for t, (g, _) in zip(trials, slots, strict=True)}
+    start = {g: min(t.datetime_start for t in trials if gen[t.number] == g) for g in counts}
+    assert any(
+        t.datetime_complete > start.get(gen[t.number] + 1, t.datetime_complete) for t in trials
+    )
+    assert study.best_value < 1.0  # sanity only: bench_optimizers.py --concurrency measures it
 
 
 @pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
@@ -252,12 +318,15 @@ def test_maximize_is_negated_minimize():
     np.testing.assert_array_equal(np.minimum.accumulate(neg), direct_history(WOA))
 
 
-def test_multi_objective_rejected():
-    study = optuna.create_study(
-        directions=["minimize", "minimize"], sampler=WOASampler(POP, seed=0, search_space=SPACE)
-    )
+@pytest.mark.parametrize("search_space", [SPACE, None])
+def test_multi_objective_rejected(search_space):
+    sampler = WOASampler(POP, seed=0, search_space=search_space)
+    study = optuna.create_study(directions=["minimize", "minimize"], sampler=sampler)
     with pytest.raises(ValueError, match="multi-objective"):
         study.optimize(lambda t: (objective(t), 0.0), n_trials=1, catch=())
+    trial = study._storage.get_trial(study._storage.create_new_trial(study._study_id))
+    with pytest.raises(ValueError, match="multi-objective"):
+        sampler.sample_independent(study, trial, "x0", SPACE["x0"])
 
 
 def test_population_mismatch_on_resume_raises(tmp_path):
@@ -304,15 +373,24 @@ def test_hydra_instantiate_from_plain_kwargs():
 
 
 def test_lowest_numbered_trial_owns_a_duplicated_individual():
-    # Simulates two workers of different processes claiming the same individual.
+    # Simulates a worker of another process that lost a write race and claimed individual 0 too.
     key = "WOASampler"
     study = optuna.create_study(sampler=WOASampler(POP, GENS, seed=0, search_space=SPACE))
     trials = [study.ask(SPACE) for _ in range(POP)]
-    dup = study.ask(SPACE)  # extra trial, then forged into a duplicate of individual 0
-    owner = study.trials[trials[0].number].system_attrs
-    for name in ("generation", "index", "x"):
-        study._storage.set_trial_system_attr(dup._trial_id, f"{key}:{name}", owner[f"{key}:{name}"])
-    study.tell(dup, -1000.0)
+    owner = study.trials[trials[0].number]
+    dup_id = study._storage.create_new_trial(study._study_id)
+    for name in ("run", "generation", "index", "x"):
+        study._storage.set_trial_system_attr(
+            dup_id, f"{key}:{name}", owner.system_attrs[f"{key}:{name}"]
+        )
+    for name, value in owner.params.items():
+        study._storage.set_trial_param(
+            dup_id,
+            name,
+            owner.distributions[name].to_internal_repr(value),
+            owner.distributions[name],
+        )
+    study._storage.set_trial_state_values(dup_id, TrialState.COMPLETE, [-1000.0])
     for t in trials:
         study.tell(t, objective(t))
     study.optimize(objective, n_trials=POP * (GENS - 1))

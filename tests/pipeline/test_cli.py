@@ -9,22 +9,20 @@ import time
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import optuna
 import pytest
-from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
+from ppps_bench.config import compose, conf_options
 from ppps_bench.pipeline.experiment import ConfigError, build_components
-from ppps_bench.simulation.cell import preset
+from ppps_bench.simulation import preset
 
-ROOT = Path(__file__).resolve().parents[2]
-CONF = str(ROOT / "conf")
-EXPERIMENTS = sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))
+EXPERIMENTS = conf_options("experiment")
 
 
-def compose_cfg(*overrides, tmp_path=None):
-    root = tmp_path if tmp_path is not None else ROOT
-    with initialize_config_dir(config_dir=CONF, version_base=None):
-        return compose("config", overrides=[f"paths.root_dir={root}", *overrides])
+def compose_cfg(*overrides, tmp_path):
+    return compose([f"paths.root_dir={tmp_path}", *overrides])
 
 
 def cli(*args, root, timeout=300, env=None):
@@ -49,10 +47,19 @@ def runs(root):
 
 # ---------------------------------------------------------------- composition (no subprocess)
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
-def test_every_experiment_composes_and_builds(experiment, tmp_path):
+def test_every_experiment_composes_and_builds_its_config(experiment, tmp_path):
+    """Every model parameter the config states (``${default:}`` resolved) reaches the model."""
     cfg = compose_cfg(f"+experiment={experiment}", tmp_path=tmp_path)
     components = build_components(cfg)
-    assert hasattr(components.model, "fit")
+    stated = OmegaConf.to_container(cfg.model, resolve=True)
+    target = stated.pop("_target_")
+    assert f"{type(components.model).__module__}.{type(components.model).__name__}".endswith(
+        target.rsplit(".", 1)[-1]
+    )
+    params = components.model.get_params(deep=False)
+    for key, value in stated.items():
+        if key != "mechanism":
+            assert params[key] == value, key
     assert cfg.name == experiment
 
 
@@ -61,9 +68,19 @@ def test_expected_experiments_exist():
     assert required <= set(EXPERIMENTS)
 
 
+def test_presets_inherit_as_declared():
+    """tracker = paper + a tracker; compliant = tracker + the column sink (conf/cell/)."""
+    paper, tracker, compliant = preset("paper"), preset("tracker"), preset("compliant")
+    assert paper.tracker is None and paper.compliance is None
+    assert tracker.errors == paper.errors and tracker.tracker is not None
+    assert compliant.errors == paper.errors and compliant.tracker == tracker.tracker
+    assert compliant.compliance.compliance_mm_per_kN == pytest.approx(4.29e-4)
+    assert preset("none").errors.sample(np.random.default_rng(0)).is_zero
+
+
 @pytest.mark.parametrize("name", ["paper", "none", "tracker", "compliant"])
-def test_error_configs_equal_python_presets(name, tmp_path):
-    spec = build_components(compose_cfg(f"errors={name}", tmp_path=tmp_path)).cell_spec
+def test_cli_cell_choice_builds_the_preset(name, tmp_path):
+    spec = build_components(compose_cfg(f"cell={name}", tmp_path=tmp_path)).cell_spec
     assert spec == preset(name)
 
 
@@ -113,7 +130,7 @@ def test_smoke_run_end_to_end(smoke_root):
         assert key in metrics, key
     assert metrics["after/mean_position_error_mm"] < metrics["before/mean_position_error_mm"]
     tags = run.data.tags
-    assert tags["experiment"] == "smoke" and tags["errors"] == "tracker" and tags["seed"] == "0"
+    assert tags["experiment"] == "smoke" and tags["cell"] == "tracker" and tags["seed"] == "0"
     assert tags["model"] == "WOARBF" and len(tags["git_commit"]) == 40
     assert run.data.params["model.population_size"] == "10"
     history = client.get_metric_history(run.info.run_id, "fit/best_fitness")

@@ -1,0 +1,268 @@
+"""Checks of everything a run or a sweep will touch, in the main process, before any work.
+
+:func:`check_run` covers one job (its components, the tracking store, the folders it writes);
+:func:`check_multirun` also expands a sweep into its jobs and checks each of them, the sweeper
+(trial budget, direction, storage URL, sampler) and the launcher, before any launcher starts.
+A bad value is a :class:`ConfigError`; :func:`refuse` prints it as one line and exits with
+code 2, so nothing looks like it started.
+"""
+
+from __future__ import annotations
+
+import socket
+import sys
+import urllib.error
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any, NoReturn
+from urllib.parse import urlparse
+
+from omegaconf import DictConfig, OmegaConf
+
+from ppps_bench.checks import ParameterError
+from ppps_bench.pipeline.experiment import ConfigError, build_components, parameter_error
+from ppps_bench.pipeline.secrets import redact
+
+#: tracking URI schemes MLflow can use here
+TRACKING_SCHEMES = ("sqlite", "file", "http", "https", "postgresql", "mysql")
+#: seconds to wait for a tracking server or a database before calling it unreachable
+CONNECT_TIMEOUT_S = 5.0
+STUDY_SWEEPER = "ppps_bench.pipeline.sweeper.StudySweeper"
+
+
+def refuse(exc: ConfigError) -> NoReturn:
+    """Print ``exc`` as one redacted line and exit with code 2."""
+    print(f"ppps-bench: config error: {redact(str(exc))}", file=sys.stderr)
+    sys.exit(2)
+
+
+# ---------------------------------------------------------------- one job
+def _writable(key: str, folder: str) -> None:
+    path = Path(folder)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".ppps_write_probe"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(key, f"{key}={folder} is not a writable folder: {exc.strerror}") from None
+
+
+def _reachable(key: str, host: str, port: int) -> None:
+    try:
+        with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S):
+            return
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ConfigError(key, f"{key}: cannot reach {host}:{port} ({reason})") from None
+
+
+def check_database_url(key: str, url: str) -> None:
+    """A SQLAlchemy URL: parses, its driver imports, its server (if any) answers."""
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError, NoSuchModuleError
+
+    try:
+        parsed = make_url(url)
+        parsed.get_dialect()
+    except (ArgumentError, ValueError) as exc:
+        raise ConfigError(key, f"{key}={redact(url)} is not a database URL: {exc}") from None
+    except (NoSuchModuleError, ImportError) as exc:
+        raise ConfigError(
+            key,
+            f"{key}={redact(url)}: no driver for {parsed.drivername} ({exc}); PostgreSQL needs "
+            "psycopg 3: pip install 'ppps_bench[postgres]'",
+        ) from None
+    if parsed.drivername.startswith("sqlite"):
+        if parsed.database and parsed.database != ":memory:":
+            _writable(key, str(Path(parsed.database).expanduser().resolve().parent))
+    elif parsed.host:
+        _reachable(
+            key, parsed.host, parsed.port or {"postgresql": 5432}.get(parsed.get_backend_name(), 0)
+        )
+
+
+def check_tracking(tracking: Any) -> None:
+    """``tracking.uri`` is a store MLflow can open, or a server that answers, within seconds."""
+    if not tracking.get("enabled"):
+        return
+    uri = str(tracking.get("uri"))
+    scheme = urlparse(uri).scheme.split("+")[0]
+    if scheme not in TRACKING_SCHEMES:
+        raise ConfigError(
+            "tracking.uri",
+            f"tracking.uri={redact(uri)} must start with one of "
+            f"{', '.join(s + '://' for s in TRACKING_SCHEMES)} (or use tracking=off)",
+        )
+    if scheme in ("http", "https"):
+        parsed = urlparse(uri)
+        if not parsed.hostname:
+            raise ConfigError("tracking.uri", f"tracking.uri={redact(uri)} has no host")
+        _reachable(
+            "tracking.uri", parsed.hostname, parsed.port or (443 if scheme == "https" else 80)
+        )
+        health = f"{uri.rstrip('/')}/health"
+        try:
+            with urllib.request.urlopen(_without_credentials(health), timeout=CONNECT_TIMEOUT_S):
+                pass
+        except (urllib.error.URLError, OSError) as exc:
+            raise ConfigError(
+                "tracking.uri",
+                f"tracking.uri={redact(uri)} answers but is not an MLflow server ({exc})",
+            ) from None
+    elif scheme == "file":
+        _writable("tracking.uri", urlparse(uri).path)
+    else:
+        check_database_url("tracking.uri", uri)
+    artifacts = tracking.get("artifact_location")
+    if artifacts and "://" not in str(artifacts):
+        _writable("tracking.artifact_location", str(artifacts))
+
+
+def _without_credentials(url: str) -> str:
+    parsed = urlparse(url)
+    if parsed.username or parsed.password:
+        netloc = parsed.hostname + (f":{parsed.port}" if parsed.port else "")
+        return parsed._replace(netloc=netloc).geturl()
+    return url
+
+
+def check_run(cfg: DictConfig, output_key: str = "hydra.run.dir") -> Any:
+    """Everything one job needs; returns its built components."""
+    components = build_components(cfg)
+    for key in ("log_dir", "cache_dir"):
+        value = OmegaConf.select(cfg, f"paths.{key}")
+        if value:
+            _writable(f"paths.{key}", str(value))
+    try:
+        check_tracking(cfg.tracking)
+    except ConfigError:
+        raise
+    from hydra.core.hydra_config import HydraConfig
+
+    if HydraConfig.initialized():
+        hc = HydraConfig.get()
+        folder = hc.run.dir if output_key == "hydra.run.dir" else hc.sweep.dir
+        _writable(output_key, str(folder))
+    return components
+
+
+# ---------------------------------------------------------------- a sweep
+def job_overrides(cfg: DictConfig) -> list[list[str]]:
+    """The override lists of the jobs a sweep will run (for an Optuna sweep: the extremes of
+    each searched parameter, the others at their lowest, which covers every bound)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    task = [str(o) for o in OmegaConf.to_container(cfg.hydra.overrides.task, resolve=False)]
+    params = cfg.hydra.sweeper.get("params") or {}
+    arguments = [f"{k}={v}" for k, v in params.items()] + task
+    if str(cfg.hydra.sweeper.get("_target_")) == STUDY_SWEEPER:
+        return list(_extremes(arguments))
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+
+    parsed = OverridesParser.create().parse_overrides(arguments)
+    return BasicSweeper.split_arguments(parsed, None)[0]
+
+
+def _extremes(arguments: list[str]) -> Iterator[list[str]]:
+    from optuna.distributions import CategoricalDistribution
+
+    from ppps_bench.pipeline.sweeper import StudySweeper
+
+    sweeper = StudySweeper(sampler=None)
+    distributions, fixed, fixed_overrides = sweeper.search_space(arguments)
+    base = [*(f"{k}={v}" for k, v in fixed.items()), *fixed_overrides]
+
+    def values(d: Any) -> list[Any]:
+        if isinstance(d, CategoricalDistribution):
+            return list(d.choices)
+        return [d.low, d.high]
+
+    lowest = {name: values(d)[0] for name, d in distributions.items()}
+    yield [*base, *(f"{k}={v}" for k, v in lowest.items())]
+    for name, d in distributions.items():
+        for value in values(d)[1:]:
+            yield [*base, *(f"{k}={value if k == name else v}" for k, v in lowest.items())]
+
+
+def check_sweeper(cfg: DictConfig) -> None:
+    """The trial budget, direction, storage and sampler of an Optuna sweep; launcher jobs."""
+    sweeper = cfg.hydra.sweeper
+    if str(sweeper.get("_target_")) == STUDY_SWEEPER:
+        for key, low in (("n_trials", 1), ("n_jobs", 1), ("heartbeat_interval", 1)):
+            value = sweeper.get(key)
+            if not isinstance(value, int) or isinstance(value, bool) or value < low:
+                raise ConfigError(
+                    f"hydra.sweeper.{key}",
+                    f"hydra.sweeper.{key} must be an int >= {low}, got {value!r}",
+                )
+        grace = sweeper.get("grace_period")
+        if not isinstance(grace, int) or grace <= sweeper.heartbeat_interval:
+            raise ConfigError(
+                "hydra.sweeper.grace_period",
+                "hydra.sweeper.grace_period must be an int > hydra.sweeper.heartbeat_interval "
+                f"({sweeper.heartbeat_interval}), got {grace!r}",
+            )
+        directions = (
+            [sweeper.direction] if isinstance(sweeper.direction, str) else sweeper.direction
+        )
+        from ppps_bench.pipeline.sweeper import DIRECTIONS
+
+        for d in directions:
+            if str(d) not in DIRECTIONS:
+                raise ConfigError(
+                    "hydra.sweeper.direction",
+                    f"hydra.sweeper.direction must be one of {list(DIRECTIONS)}, got {d!r}",
+                )
+        if sweeper.get("storage"):
+            check_database_url("hydra.sweeper.storage", str(sweeper.storage))
+        _check_sampler(sweeper.sampler)
+    launcher = cfg.hydra.get("launcher") or {}
+    n_jobs = launcher.get("n_jobs")
+    if n_jobs is not None and (not isinstance(n_jobs, int) or n_jobs == 0 or n_jobs < -1):
+        raise ConfigError(
+            "hydra.launcher.n_jobs",
+            f"hydra.launcher.n_jobs must be an int >= 1 (or -1 for every core), got {n_jobs!r}",
+        )
+
+
+def _check_sampler(sampler: Any) -> None:
+    from hydra.errors import InstantiationException
+    from hydra.utils import execution_whitelist, instantiate
+
+    from ppps_bench.pipeline.sweeper import SAMPLER_TARGETS
+
+    try:
+        with execution_whitelist(list(SAMPLER_TARGETS)):
+            instantiate(sampler)
+    except ParameterError as exc:
+        raise parameter_error("hydra.sweeper.sampler", exc) from None
+    except InstantiationException as exc:
+        raise ConfigError(
+            "hydra.sweeper.sampler", f"hydra.sweeper.sampler: {str(exc).splitlines()[0]}"
+        ) from None
+    except (TypeError, ValueError) as exc:
+        raise ConfigError("hydra.sweeper.sampler", f"hydra.sweeper.sampler: {exc}") from None
+
+
+def check_multirun(cfg: DictConfig) -> int:
+    """Check the sweep and each of its jobs; returns the number of jobs checked."""
+    from ppps_bench.config import compose
+
+    check_sweeper(cfg)
+    check_tracking(cfg.tracking)
+    _writable("hydra.sweep.dir", str(cfg.hydra.sweep.dir))
+    jobs = job_overrides(cfg)
+    seen: set[tuple[str, ...]] = set()
+    for overrides in jobs:
+        key = tuple(o for o in overrides if not o.startswith("seed="))  # seeds change nothing
+        if key in seen:
+            continue
+        seen.add(key)
+        job = compose([o for o in overrides if not o.startswith("hydra/")] or [])
+        try:
+            build_components(job)
+        except ConfigError as exc:
+            raise ConfigError(exc.key, f"{exc} (in the job {' '.join(overrides)})") from None
+    return len(jobs)

@@ -1,0 +1,187 @@
+"""What the CLI prints: the fit progress bar, a run's result table, one line per multirun job,
+and the summary of a sweep. Everything printed passes :func:`~.secrets.redact`."""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import AbstractContextManager, contextmanager, nullcontext
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from ppps_bench import paper
+from ppps_bench.axes import POSE_AXES
+from ppps_bench.pipeline.secrets import redact
+from ppps_bench.progress import reporting
+
+#: the metrics a job's end line and the sweep summary show: (key, label, format)
+HEADLINE = (
+    ("after/mean_position_error_mm", "pos. err. after [mm]", ".4g"),
+    ("before/mean_position_error_mm", "before [mm]", ".4g"),
+    ("improvement/mean_pose_pct", "paper metric [%]", ".1f"),
+    ("fit_seconds", "fit [s]", ".2f"),
+)
+
+
+def console() -> Console:
+    return Console(width=None if sys.stdout.isatty() else 120, highlight=False, markup=False)
+
+
+def progress_context(out: Console, enabled: bool) -> AbstractContextManager[Any]:
+    """A rich progress bar fed by :func:`ppps_bench.progress.report`: iteration, best, ETA."""
+    if not enabled:
+        return nullcontext()
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    progress = Progress(
+        TextColumn("fit"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("best fitness {task.fields[best]:.3e}"),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        console=out,
+        transient=False,
+    )
+    task = progress.add_task("fit", total=None, best=float("nan"))
+
+    def update(iteration: int, total: int, best: float) -> None:
+        if not progress.live.is_started:  # only models that iterate get a bar
+            progress.start()
+        progress.update(task, completed=iteration, total=total, best=best)
+
+    @contextmanager
+    def bar() -> Iterator[None]:
+        try:
+            with reporting(update):
+                yield
+        finally:
+            progress.stop()
+
+    return bar()
+
+
+def paper_beside(metrics: Mapping[str, float]) -> list[list[str]]:
+    """Per axis: mean before, after, improvement, paper; max before, after, improvement, paper."""
+    rows = []
+    for a in POSE_AXES:
+        unit = "mm" if a in "xyz" else "deg"
+        row = [f"{a} [{unit}]"]
+        for stat in ("mean", "max"):
+            theirs = paper.PAPER_RESULTS.get(f"improvement/{stat}_{a}_pct")
+            row += [
+                f"{metrics[f'before/{stat}_abs_{a}']:.4g}",
+                f"{metrics[f'after/{stat}_abs_{a}']:.3g}",
+                f"{metrics[f'improvement/{stat}_{a}_pct']:.1f}",
+                "—" if theirs is None else f"{theirs:.1f}",
+            ]
+        rows.append(row)
+    return rows
+
+
+def print_result(out: Console, title: str, metrics: Mapping[str, float]) -> None:
+    """The per-axis table with the paper's numbers beside ours, then the headline lines."""
+    table = Table(title=title)
+    table.add_column("axis")
+    for col in ("mean before", "mean after", "impr. %", "paper %"):
+        table.add_column(col, justify="right")
+    for col in ("max before", "max after", "impr. %", "paper %"):
+        table.add_column(col, justify="right", style="dim")
+    for row in paper_beside(metrics):
+        table.add_row(*row)
+    out.print(table)
+    out.print(
+        f"mean position error: {metrics['before/mean_position_error_mm']:.4f} -> "
+        f"{metrics['after/mean_position_error_mm']:.4f} mm (paper "
+        f"{paper.PAPER_RESULTS['before/mean_position_error_mm']} -> "
+        f"{paper.PAPER_RESULTS['after/mean_position_error_mm']} mm)"
+    )
+    out.print(
+        f"paper metric, mean pose accuracy improvement: {metrics['improvement/mean_pose_pct']:.2f} % "
+        f"(paper {paper.PAPER_RESULTS['improvement/mean_pose_pct']} %; fragile: one axis with a "
+        "tiny error before dominates it)",
+        soft_wrap=True,
+    )
+
+
+def job_line(job: str, what: str) -> str:
+    """``[job 3/12] what``."""
+    return redact(f"[job {job}] {what}")
+
+
+def metrics_text(metrics: Mapping[str, float]) -> str:
+    """The headline metrics of one job, on one line."""
+    return ", ".join(
+        f"{label} {format(metrics[key], spec)}" for key, label, spec in HEADLINE if key in metrics
+    )
+
+
+def one_line_warnings() -> None:
+    """Warnings as one ``warning (Category): message`` line on stderr."""
+
+    def show(message: Any, category: Any, *args: Any, **kwargs: Any) -> None:
+        print(redact(f"warning ({category.__name__}): {message}"), file=sys.stderr)
+
+    warnings.showwarning = show
+
+
+def _median(values: Sequence[float]) -> float:
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.median(finite)) if finite else float("nan")
+
+
+def summary_table(rows: Sequence[Mapping[str, Any]], kind: str, metric: str | None) -> Table:
+    """A sweep's summary: per-model medians over seeds, or the best 5 Optuna trials.
+
+    ``rows`` hold ``label`` (model config), ``seed``, ``trial``, ``metrics`` and ``ok``.
+    """
+    ok = [r for r in rows if r["ok"]]
+    if kind == "optuna" and metric:
+        table = Table(title=f"best 5 of {len(ok)} trials by {metric}")
+        for col in ("trial", "params", metric, "pos. err. after [mm]"):
+            table.add_column(col, justify="right" if col != "params" else "left")
+        ranked = sorted(ok, key=lambda r: r["metrics"].get(metric, np.inf))
+        if rows and rows[0].get("direction") == "maximize":
+            ranked = ranked[::-1]
+        for r in ranked[:5]:
+            table.add_row(
+                str(r.get("trial", "?")),
+                r.get("params", ""),
+                f"{r['metrics'].get(metric, float('nan')):.5g}",
+                f"{r['metrics'].get('after/mean_position_error_mm', float('nan')):.4g}",
+            )
+        return table
+    table = Table(title=f"median over seeds of {len(ok)} finished job(s)")
+    table.add_column("model")
+    table.add_column("jobs", justify="right")
+    for _, label, _ in HEADLINE:
+        table.add_column(label, justify="right")
+    groups: dict[str, list[Mapping[str, Any]]] = {}
+    for r in ok:
+        groups.setdefault(r["label"], []).append(r)
+    order = sorted(
+        groups, key=lambda g: _median([r["metrics"].get(HEADLINE[0][0], np.inf) for r in groups[g]])
+    )
+    for label in order:
+        cells = [label, str(len(groups[label]))]
+        for key, _, spec in HEADLINE:
+            cells.append(
+                format(_median([r["metrics"].get(key, np.nan) for r in groups[label]]), spec)
+            )
+        table.add_row(*cells)
+    failed = len(rows) - len(ok)
+    if failed:
+        table.caption = f"{failed} job(s) failed"
+    return table
