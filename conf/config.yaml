@@ -8,16 +8,22 @@ defaults:
   - dataset: paper_600
   - trajectory: paper_eq20
   - model: woa_rbf
+  - guard: "off"
   - tracking: mlflow
   - override hydra/hydra_logging: disabled
   - override hydra/job_logging: disabled
+  - override hydra/help: ppps
 
 # experiment identity: name of the MLflow experiment and of the output folder
 name: default
 # one seed drives every random stream: structural errors, poses, split, tracker, model
 seed: 0
-# value returned to Hydra sweepers (Optuna maximizes or minimizes it)
-optimized_metric: improvement/mean_pose_pct
+# value returned to Hydra sweepers: a metric of the training data only (DESIGN.md §9)
+optimized_metric: null
+# K-fold cross-validation of the model on the measured training split: the validation/*
+# metrics that sweeps optimize; 0 = off (each fold is one more fit)
+validation:
+  folds: 0
 # extra MLflow tags, e.g. tags='{purpose: smoke}'
 tags: {}
 # show the fit progress bar (disable for quiet multiruns)

@@ -4,7 +4,7 @@ Usage::
 
     python experiments/bench_optimizers.py [--seeds 10] [--budget 25000] [--dim 30] [--quick]
         [--optuna-budget 2500] [--optuna-seeds N] [--jobs 2] [--speed-reps 3]
-        [--out experiments/results/optimizers]
+        [--out experiments/results/optimizers] [--concurrency-only] [--conc-* ...]
 
 Quality: every optimizer gets the same number of objective evaluations (``--budget``, default
 population 50 x 500 iterations) on sphere, Rosenbrock, Rastrigin, Ackley and Griewank in
@@ -21,7 +21,17 @@ weights by ridge least squares, MSE on 500 x 6 -> 6 data), median over ``--speed
 process, single-threaded BLAS. Ours evaluates the population in one call; mealpy calls the same
 function once per individual.
 
-Writes ``optimizers.json``, ``summary.md`` and ``convergence.png`` under ``--out``.
+Concurrency: WOASampler / PSOSampler with 1 worker vs ``--conc-workers`` concurrent workers
+(threads, ``study.optimize(n_jobs=...)``, or processes on one SQLite study with
+``--conc-mode processes``) at the same total trial budget (``--conc-budget``, population
+``--conc-pop``, schedule ``budget / pop`` generations) on shifted functions in ``--conc-dim``
+dimensions. Each trial sleeps ``--conc-latency-ms`` (x 0.5..1.5) so that the workers really
+overlap. Reports the best value (median [Q1, Q3] over ``--conc-seeds``), the Wilcoxon test of 1 vs
+N workers paired by seed, the share of generations told while a member still ran, and the trials
+that did not come from a generation.
+
+Writes ``optimizers.json``, ``summary.md`` and ``convergence.png`` under ``--out``, and
+``concurrency.json`` and ``concurrency.md`` (``--concurrency-only`` runs just those).
 """
 
 from __future__ import annotations
@@ -32,6 +42,9 @@ import json
 import logging
 import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
 import warnings
 from collections.abc import Callable
@@ -41,11 +54,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ppps_bench.optim import PSO, WOA
+from ppps_bench.optim import CONSTRICTION, DEFAULTS, PSO, WOA, PSOSampler, WOASampler
 
-POP = 50
+POP = DEFAULTS["population_size"]
+ITERATIONS = DEFAULTS["max_iter"]
 GRID_POINTS = 100
-PSO_PARAMS = {"w": 0.7298, "c1": 1.49618, "c2": 1.49618}  # Clerc constriction, inertia form
+PSO_PARAMS = {k: CONSTRICTION[k] for k in ("w", "c1", "c2")}  # Clerc constriction, inertia form
 
 
 # ----- test functions (batched: (n, d) -> (n,)) --------------------------------------------------
@@ -265,47 +279,28 @@ def run_one(opt: str, problem: Problem, budget: int, checkpoints: tuple[int, ...
 
 # ----- speed ------------------------------------------------------------------------------------
 def rbf_fitness(seed: int = 12345, n: int = 500, hidden: int = 10) -> tuple:
-    """Batched MSE of an RBF network on synthetic 6 -> 6 data; returns (f, lower, upper).
+    """The library's batched WOA-RBF fitness on synthetic 6 -> 6 data; returns (f, lower, upper).
 
-    A candidate holds ``hidden`` centres (6 each) and widths; the output weights (with bias) are
-    the ridge least-squares solution, as in the paper's WOA-RBF (Section 5.2).
+    ``f`` is :func:`ppps_bench.models.metaheuristic_rbf.population_fitness` with the
+    :class:`~ppps_bench.models.metaheuristic_rbf.SearchLayout` and search box of a default
+    ``WOARBF(n_centers=hidden)`` (centres and per-unit log widths; output weights by ridge least
+    squares, as in the paper's Section 5.2), on z-scored inputs ``X ~ U(-1, 1)^(n x 6)`` and
+    outputs ``Y = 0.1 sin(X A) B + 0.001 noise``.
     """
+    from ppps_bench.models.metaheuristic_rbf import WOARBF, SearchLayout, population_fitness
+
     rng = np.random.default_rng(seed)
     X = rng.uniform(-1.0, 1.0, (n, 6))
     Y = np.sin(X @ rng.normal(size=(6, 6))) @ rng.normal(size=(6, 6)) * 0.1
     Y += 0.001 * rng.normal(size=Y.shape)
-    xt, x2, ysum = np.ascontiguousarray(X.T), np.sum(X**2, axis=1), Y.sum(axis=0)
+    Z, U = ((A - A.mean(axis=0)) / A.std(axis=0) for A in (X, Y))
+    model = WOARBF(n_centers=hidden)  # the model's own defaults: one home for them
+    layout = SearchLayout(hidden, 6, 6, model.width == "per_unit", model.paper_literal)
+    lower, upper = layout.bounds(Z, tuple(model.width_range), model.weight_bound)
 
     def f(P: np.ndarray) -> np.ndarray:
-        P = np.atleast_2d(P)
-        p = len(P)
-        C = P[:, : hidden * 6].reshape(p * hidden, 6)
-        E = C @ xt  # squared distances of all units of all candidates: (p * hidden, n)
-        E *= -2.0
-        E += x2
-        E += np.sum(C**2, axis=1)[:, None]
-        np.maximum(E, 0.0, out=E)
-        E *= (-0.5 / P[:, hidden * 6 :] ** 2).reshape(-1, 1)
-        np.exp(E, out=E)
-        phi = E.reshape(p, hidden, n)
-        s = phi.sum(axis=2)
-        G = np.empty((p, hidden + 1, hidden + 1))  # normal equations with a bias unit
-        G[:, :hidden, :hidden] = phi @ phi.transpose(0, 2, 1)
-        G[:, :hidden, hidden] = s
-        G[:, hidden, :hidden] = s
-        G[:, hidden, hidden] = n
-        G += 1e-8 * np.eye(hidden + 1)
-        B = np.empty((p, hidden + 1, Y.shape[1]))
-        B[:, :hidden] = phi @ Y
-        B[:, hidden] = ysum
-        W = np.linalg.solve(G, B)
-        R = phi.transpose(0, 2, 1) @ W[:, :hidden]
-        R += W[:, hidden : hidden + 1]
-        R -= Y
-        return np.einsum("pnk,pnk->p", R, R) / R[0].size
+        return population_fitness(np.atleast_2d(P), layout, Z, U, model.ridge)
 
-    lower = np.r_[-np.ones(hidden * 6), np.full(hidden, 0.1)]
-    upper = np.r_[np.ones(hidden * 6), np.full(hidden, 3.0)]
     return f, lower, upper
 
 
@@ -342,7 +337,7 @@ def speed(reps: int, dim: int) -> list[dict]:
             for rep in range(reps):
                 timed = Timed(f)
                 t0 = time.perf_counter()
-                res = ours(POP, 500, seed=rep).minimize(timed, lo, hi)
+                res = ours(POP, ITERATIONS, seed=rep).minimize(timed, lo, hi)
                 rows["ours"].append((time.perf_counter() - t0, timed.seconds, res.best_f))
                 timed = Timed(f)
                 problem = {
@@ -352,7 +347,7 @@ def speed(reps: int, dim: int) -> list[dict]:
                     "log_to": None,
                 }
                 t0 = time.perf_counter()
-                best = theirs(epoch=499, pop_size=POP, **kw).solve(problem, seed=rep)
+                best = theirs(epoch=ITERATIONS - 1, pop_size=POP, **kw).solve(problem, seed=rep)
                 total = time.perf_counter() - t0
                 rows["mealpy"].append((total, timed.seconds, float(best.target.fitness)))
             med = {k: np.median(np.array(v), axis=0).tolist() for k, v in rows.items()}
@@ -373,6 +368,214 @@ def speed(reps: int, dim: int) -> list[dict]:
                 }
             )
     return out
+
+
+# ----- concurrency: the Optuna samplers with 1 vs N workers --------------------------------------
+SAMPLERS = {"WOA": WOASampler, "PSO": PSOSampler}
+
+
+def concurrency_objective(problem: Problem, latency_ms: float) -> Callable:
+    """Optuna objective of ``problem`` that takes ``latency_ms`` x (0.5 .. 1.5) per trial."""
+    f = problem.make()
+    lo, hi = problem.bounds()
+
+    def objective(trial) -> float:
+        x = np.array([trial.suggest_float(f"x{i}", lo[i], hi[i]) for i in range(lo.size)])
+        time.sleep(latency_ms * 1e-3 * (0.5 + (trial.number * 0.618034) % 1.0))
+        return float(f(x[None])[0])
+
+    return objective
+
+
+def concurrency_sampler(alg: str, problem: Problem, budget: int, pop: int):
+    from optuna.distributions import FloatDistribution
+
+    lo, hi = problem.bounds()
+    space = {f"x{i}": FloatDistribution(lo[i], hi[i]) for i in range(lo.size)}
+    return SAMPLERS[alg](pop, budget // pop, seed=problem.seed, search_space=space)
+
+
+def concurrency_worker(argv: list[str]) -> None:
+    """One worker process of ``--conc-mode processes`` (``--_conc-worker`` arguments)."""
+    import optuna
+
+    url, alg, func, seed, dim, budget, pop, latency, n_trials = argv
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    problem = Problem(func, True, int(seed), int(dim))
+    sampler = concurrency_sampler(alg, problem, int(budget), int(pop))
+    study = optuna.load_study(study_name="conc", storage=url, sampler=sampler)
+    study.optimize(concurrency_objective(problem, float(latency)), n_trials=int(n_trials))
+
+
+def concurrency_run(
+    alg: str, problem: Problem, budget: int, pop: int, workers: int, mode: str, latency: float
+) -> dict:
+    """One study of ``budget`` trials with ``workers`` concurrent workers; its best value."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    key = SAMPLERS[alg].__name__
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        if mode == "threads" or workers == 1:
+            sampler = concurrency_sampler(alg, problem, budget, pop)
+            study = optuna.create_study(sampler=sampler)
+            study.optimize(concurrency_objective(problem, latency), n_trials=budget, n_jobs=workers)
+        else:
+            url = f"sqlite:///{Path(tmp) / 'conc.db'}"
+            optuna.create_study(study_name="conc", storage=url)
+            shares = [budget // workers + (i < budget % workers) for i in range(workers)]
+            args = [alg, problem.func, problem.seed, problem.dim, budget, pop, latency]
+            procs = [
+                subprocess.Popen(
+                    [sys.executable, __file__, "--_conc-worker", url, *map(str, args), str(n)]
+                )
+                for n in shares
+            ]
+            if any(proc.wait() for proc in procs):
+                raise RuntimeError(f"a worker of {alg} on {problem.name} failed")
+            study = optuna.load_study(study_name="conc", storage=url)
+        trials = study.trials
+    seconds = time.perf_counter() - t0
+    slots = [
+        (t.system_attrs.get(f"{key}:generation"), t.system_attrs.get(f"{key}:index"))
+        for t in trials
+    ]
+    gens = sorted({g for g, _ in slots if g is not None})
+    start = {
+        g: min(t.datetime_start for t, (h, _) in zip(trials, slots, strict=True) if h == g)
+        for g in gens
+    }
+    end = {
+        g: max(t.datetime_complete for t, (h, _) in zip(trials, slots, strict=True) if h == g)
+        for g in gens
+    }
+    overlapped = sum(end[g] > start[g + 1] for g in gens if g + 1 in start)
+    return {
+        "algorithm": alg,
+        "problem": problem.name,
+        "seed": problem.seed,
+        "workers": workers,
+        "mode": mode,
+        "n_trials": len(trials),
+        "best": float(study.best_value),
+        "generations": len(gens),
+        "overlapped_generations": int(overlapped),
+        "independent_trials": sum(g is None for g, _ in slots),
+        "duplicated_slots": len(slots) - len(set(slots)),
+        "seconds": seconds,
+    }
+
+
+def concurrency_study(args: argparse.Namespace) -> dict:
+    """All runs of the 1-vs-N-workers comparison and their summary (see the module doc)."""
+    from scipy.stats import wilcoxon
+
+    runs = []
+    for func in args.conc_functions.split(","):
+        for alg in SAMPLERS:
+            for seed in range(args.conc_seeds):
+                problem = Problem(func, True, seed, args.conc_dim)
+                for workers in (1, args.conc_workers):
+                    runs.append(
+                        concurrency_run(
+                            alg,
+                            problem,
+                            args.conc_budget,
+                            args.conc_pop,
+                            workers,
+                            args.conc_mode,
+                            args.conc_latency_ms,
+                        )
+                    )
+                    r = runs[-1]
+                    print(f"{alg} {r['problem']} seed {seed} workers {workers}: {r['best']:.4g}")
+    rows = []
+    for func in args.conc_functions.split(","):
+        for alg in SAMPLERS:
+            sel = [r for r in runs if r["algorithm"] == alg and r["problem"] == f"shifted {func}"]
+            by = {
+                w: np.array([r["best"] for r in sel if r["workers"] == w])
+                for w in (1, args.conc_workers)
+            }
+            one, many = by[1], by[args.conc_workers]
+            try:
+                pval = float(wilcoxon(one, many).pvalue)
+            except ValueError:
+                pval = float("nan")
+            many_runs = [r for r in sel if r["workers"] == args.conc_workers]
+            rows.append(
+                {
+                    "algorithm": alg,
+                    "problem": f"shifted {func}",
+                    "one": stats(one),
+                    "many": stats(many),
+                    "p_value": pval,
+                    "many_better": int(np.sum(many < one)),
+                    "one_better": int(np.sum(one < many)),
+                    "overlapped_share": float(
+                        sum(r["overlapped_generations"] for r in many_runs)
+                        / max(1, sum(r["generations"] - 1 for r in many_runs))
+                    ),
+                    "independent_trials": sum(r["independent_trials"] for r in sel),
+                    "duplicated_slots": sum(r["duplicated_slots"] for r in sel),
+                }
+            )
+    config = {k[5:]: v for k, v in vars(args).items() if k.startswith("conc_")}
+    return {
+        "config": config,
+        "environment": {
+            "python": platform.python_version(),
+            **peer_versions(),
+            "cpu_count": os.cpu_count(),
+        },
+        "summary": rows,
+        "runs": runs,
+    }
+
+
+def stats(values: np.ndarray) -> dict[str, float]:
+    return {
+        "median": float(np.median(values)),
+        "q25": float(np.percentile(values, 25)),
+        "q75": float(np.percentile(values, 75)),
+        "n": len(values),
+    }
+
+
+def write_concurrency(payload: dict, out: Path) -> None:
+    """Write concurrency.json and concurrency.md; print the table."""
+    cfg, w = payload["config"], payload["config"]["workers"]
+    md = [
+        f"# Optuna samplers: 1 vs {w} concurrent workers ({cfg['mode']})",
+        "",
+        f"Best value after {cfg['budget']} trials (population {cfg['pop']}, "
+        f"{cfg['budget'] // cfg['pop']} generations, {cfg['dim']}-D shifted functions, "
+        f"{cfg['latency_ms']} ms x 0.5..1.5 per trial): median [Q1, Q3] over {cfg['seeds']} "
+        f"seeds. p: Wilcoxon signed-rank, 1 vs {w} workers paired by seed (two-sided). "
+        f"Overlap: share of generations told while one of their trials still ran "
+        f"({w} workers). Independent / duplicated: trials not proposed by a generation, and "
+        "slots evaluated twice (all runs).",
+        "",
+        f"| sampler | problem | 1 worker | {w} workers | p | {w}w better / 1w better "
+        "| overlap | independent | duplicated |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *[
+            f"| {r['algorithm']}Sampler | {r['problem']} | {fmt(r['one'])} | {fmt(r['many'])} | "
+            f"{r['p_value']:.2g} | {r['many_better']} / {r['one_better']} | "
+            f"{r['overlapped_share']:.0%} | {r['independent_trials']} | {r['duplicated_slots']} |"
+            for r in payload["summary"]
+        ],
+        "",
+        "Reproduce: `python experiments/bench_optimizers.py --concurrency-only "
+        + " ".join(f"--conc-{k.replace('_', '-')} {v}" for k, v in cfg.items())
+        + "`",
+    ]
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "concurrency.md").write_text("\n".join(md) + "\n")
+    (out / "concurrency.json").write_text(json.dumps(payload, indent=1))
+    print("\n".join(md))
+    print(f"wrote {out}/concurrency.json, concurrency.md")
 
 
 # ----- reporting --------------------------------------------------------------------------------
@@ -519,7 +722,8 @@ def write_outputs(payload: dict, out: Path) -> None:
             for p, w in payload["wilcoxon_woa_vs_pso"].items()
         ],
         "",
-        "Speed (median wall seconds, pop 50 x 500 iterations = 25,000 evaluations):",
+        f"Speed (median wall seconds, pop {POP} x {ITERATIONS} iterations = "
+        f"{POP * ITERATIONS:,} evaluations):",
         "",
         "| case | algorithm | ours s (in f) | mealpy s (in f) | speed-up | speed-up outside f "
         "| ours median f | mealpy median f |",
@@ -544,7 +748,7 @@ def write_outputs(payload: dict, out: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--budget", type=int, default=POP * 500)
+    parser.add_argument("--budget", type=int, default=POP * ITERATIONS)
     parser.add_argument("--dim", type=int, default=30)
     parser.add_argument("--optuna-budget", type=int, default=2500)
     parser.add_argument("--optuna-seeds", type=int, default=None, help="default: --seeds")
@@ -555,13 +759,29 @@ def main() -> None:
     parser.add_argument(
         "--replot", action="store_true", help="rewrite summary and plot from --out/optimizers.json"
     )
+    parser.add_argument("--concurrency-only", action="store_true", help="only 1 vs N workers")
+    parser.add_argument("--conc-functions", default="sphere,rastrigin")
+    parser.add_argument("--conc-seeds", type=int, default=10)
+    parser.add_argument("--conc-budget", type=int, default=600)
+    parser.add_argument("--conc-pop", type=int, default=6)
+    parser.add_argument("--conc-dim", type=int, default=5)
+    parser.add_argument("--conc-workers", type=int, default=4)
+    parser.add_argument("--conc-mode", choices=("threads", "processes"), default="threads")
+    parser.add_argument("--conc-latency-ms", type=float, default=2.0)
+    if sys.argv[1:2] == ["--_conc-worker"]:
+        concurrency_worker(sys.argv[2:])
+        return
     args = parser.parse_args()
+    if args.concurrency_only:
+        write_concurrency(concurrency_study(args), args.out)
+        return
     if args.replot:
         write_outputs(json.loads((args.out / "optimizers.json").read_text()), args.out)
         return
     if args.quick:
         args.seeds, args.budget, args.dim = 2, 2000, 10
         args.optuna_budget, args.speed_reps = 200, 1
+        args.conc_seeds, args.conc_budget = 2, 120
     if args.budget % POP:
         parser.error(f"--budget must be a multiple of the population size {POP}")
     optuna_seeds = args.seeds if args.optuna_seeds is None else args.optuna_seeds
@@ -635,6 +855,7 @@ def main() -> None:
         "runs": runs,
     }
     write_outputs(payload, args.out)
+    write_concurrency(concurrency_study(args), args.out)
 
 
 if __name__ == "__main__":

@@ -6,3 +6,4 @@ uri: sqlite:///${paths.mlflow_dir}/mlflow.db
 artifact_location: ${paths.mlflow_dir}/artifacts
 experiment_name: ${name}
 telemetry: false   # MLflow's usage telemetry; true to send it
+parent_per: null    # one parent run per value of this config path, e.g. cell.name

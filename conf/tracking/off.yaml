@@ -4,3 +4,4 @@ uri: null
 artifact_location: null
 experiment_name: ${name}
 telemetry: false
+parent_per: null    # one parent run per value of this config path, e.g. cell.name

@@ -35,12 +35,10 @@ def check_int(state: Mapping[str, Any], name: str, low: int = 1) -> int:
     return int(value)
 
 
-def _resolve(dim: Dim, size: int, dims: dict[str, int]) -> int:
-    if isinstance(dim, int):
-        return dim
+def _split(dim: str) -> tuple[str, int]:
+    """``"K+1"`` -> ``("K", 1)``; ``"K"`` -> ``("K", 0)``."""
     symbol, _, offset = dim.partition("+")
-    dims.setdefault(symbol, size - int(offset or 0))
-    return dims[symbol] + int(offset or 0)
+    return symbol, int(offset or 0)
 
 
 def check_arrays(
@@ -55,17 +53,31 @@ def check_arrays(
     Returns the bound symbols.
     """
     bound = dict(dims or {})
+    origin = dict.fromkeys(bound, "the fitted inputs/outputs")
     require(state, tuple(shapes))
     for name, spec in shapes.items():
         arr = state[name]
         if not isinstance(arr, np.ndarray) or arr.dtype.kind != "f":
             raise ValueError(f"{name} must be a float array, got {type(arr).__name__}")
-        wanted = f"({', '.join(map(str, spec))})"
+        wanted = f"({', '.join(map(str, spec))}{',' if len(spec) == 1 else ''})"
         if arr.ndim != len(spec):
             raise ValueError(f"{name} has shape {arr.shape}, expected {wanted}")
-        expected = tuple(_resolve(d, s, bound) for d, s in zip(spec, arr.shape, strict=True))
-        if arr.shape != expected:
-            raise ValueError(f"{name} has shape {arr.shape}, expected {wanted} = {expected}")
+        symbolic = [(i, *_split(d)) for i, d in enumerate(spec) if isinstance(d, str)]
+        for i, symbol, offset in symbolic:
+            if symbol not in bound:
+                bound[symbol], origin[symbol] = arr.shape[i] - offset, name
+        expected = list(spec)
+        for i, symbol, offset in symbolic:
+            expected[i] = bound[symbol] + offset
+        if arr.shape != tuple(expected):
+            sources = ", ".join(
+                f"{sym} from {origin[sym]}"
+                for sym in dict.fromkeys(symbol for _, symbol, _ in symbolic)
+            )
+            given = f" ({sources})" if sources else ""
+            raise ValueError(
+                f"{name} has shape {arr.shape}, expected {wanted} = {tuple(expected)}{given}"
+            )
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} has non-finite entries")
     return bound

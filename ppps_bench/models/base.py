@@ -103,9 +103,16 @@ class Compensator(MultiOutputMixin, RegressorMixin, BaseEstimator):
         return X, Y
 
     def _validated_input(self, X: Any) -> np.ndarray:
-        """``X`` of a fitted model as a float array with the fitted number of features."""
+        """``X`` of a fitted model (or of one that needs no fit: tag ``requires_fit``) as a
+        float array with the fitted number of features (poses: 6)."""
         check_is_fitted(self)
-        return validate_data(self, X, dtype=np.float64, reset=False)
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        if self.__sklearn_tags__().input_tags.poses and X.shape[1] != 6:
+            raise ValueError(
+                f"X (poses) must have shape (N, 6) {POSE_WHAT} for {type(self).__name__}, got "
+                f"shape {X.shape}"
+            )
+        return X
 
     def fit(self, X: Any, Y: Any) -> Self:
         """Validate parameters and data, standardize, fit on ``(Z, U)``."""

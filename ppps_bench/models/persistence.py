@@ -55,6 +55,11 @@ def save_model(model: Any, path: str | Path) -> Path:
     return path
 
 
+def describe_error(exc: BaseException) -> str:
+    """``Type: message``, or just ``Type`` for an exception without a message."""
+    return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+
+
 def _read(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"model file not found: {path}")
@@ -62,7 +67,7 @@ def _read(path: Path) -> dict[str, Any]:
         payload = joblib.load(path)
     except Exception as exc:  # truncated, empty, foreign or from another code version
         raise ValueError(
-            f"{path} is not a readable ppps_bench model file ({type(exc).__name__}: {exc})"
+            f"{path} is not a readable ppps_bench model file ({describe_error(exc)})"
         ) from exc
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise ValueError(f"{path} is not a ppps_bench model file (expected format {FORMAT!r})")
@@ -134,9 +139,7 @@ def load_torch_state(module: torch.nn.Module, data: object, name: str = "state d
     try:
         tensors = torch.load(io.BytesIO(data), weights_only=True)
     except Exception as exc:  # not a torch file, or one holding more than tensors
-        raise ValueError(
-            f"{name} is not a torch state dict ({type(exc).__name__}: {exc})"
-        ) from None
+        raise ValueError(f"{name} is not a torch state dict ({describe_error(exc)})") from None
     expected = module.state_dict()
     if not isinstance(tensors, Mapping) or set(tensors) != set(expected):
         got = sorted(tensors) if isinstance(tensors, Mapping) else type(tensors).__name__

@@ -17,7 +17,8 @@ class NoCompensation(Compensator):
     """Predicts a zero drive error: the uncompensated mechanism.
 
     Generic like scikit-learn's ``DummyRegressor(strategy="constant", constant=0)``: any
-    (n_samples, n_features) X; the prediction has the shape of the training targets.
+    (n_samples, n_features) X; the prediction has the shape of the training targets. It
+    needs no fit (tag ``requires_fit=False``): unfitted, it predicts zero drive errors (N, 6).
 
     Fitted: ``constant_``, zeros with the shape of one training target row.
     """
@@ -26,6 +27,7 @@ class NoCompensation(Compensator):
 
     def __sklearn_tags__(self) -> Tags:
         tags = super().__sklearn_tags__()
+        tags.requires_fit = False
         assert tags.regressor_tags is not None
         tags.regressor_tags.poor_score = True  # it predicts zero on purpose
         return tags
@@ -38,7 +40,8 @@ class NoCompensation(Compensator):
 
     def predict(self, X: Any) -> np.ndarray:
         Xa = self._validated_input(X)
-        return np.zeros((len(Xa), *self.constant_.shape))
+        row = self.constant_.shape if hasattr(self, "constant_") else (6,)
+        return np.zeros((len(Xa), *row))
 
     def _check_state(self, state: Mapping[str, Any]) -> None:
         self._check_n_features(state)
@@ -54,9 +57,9 @@ class Oracle(Compensator):
     """Predicts the exact drive error ``IK_real(P) - IK_nom(P)`` of a simulated cell.
 
     ``cell`` is a :class:`ppps_bench.simulation.Cell` (anything with ``drive_error(poses)``);
-    ``fit`` learns nothing. Compensating with the oracle must leave a residual of the Newton
-    tolerance, which proves the pipeline's algebra (DESIGN.md §5). Poses only (tag
-    ``input_tags.poses``).
+    ``fit`` learns nothing and is optional (tag ``requires_fit=False``). Compensating with
+    the oracle must leave a residual of the Newton tolerance, which proves the pipeline's
+    algebra (DESIGN.md §5). Poses only (tag ``input_tags.poses``).
     """
 
     label: ClassVar[str] = "oracle"
@@ -71,6 +74,7 @@ class Oracle(Compensator):
         tags = super().__sklearn_tags__()
         tags.input_tags.poses = True
         tags.target_tags.single_output = False
+        tags.requires_fit = False
         return tags
 
     def fit(self, X: Any, Y: Any) -> Self:
@@ -81,7 +85,10 @@ class Oracle(Compensator):
         return self
 
     def predict(self, X: Any) -> np.ndarray:
-        return self.cell.drive_error(self._validated_input(X))
+        Xa = self._validated_input(X)
+        if self.cell is None:
+            raise ValueError("Oracle needs the simulated cell: Oracle(cell=...)")
+        return self.cell.drive_error(Xa)
 
     def _check_state(self, state: Mapping[str, Any]) -> None:
         self._check_n_features(state)

@@ -5,6 +5,8 @@ seen so far, no greedy selection of individuals), records ``history[t] = f*`` an
 population with the algorithm's rule to ``X_{t+1}``. The random numbers of generation ``g`` come
 from ``numpy.random.default_rng(SeedSequence(entropy, spawn_key=(g,)))``, so the state is fully
 described by plain arrays and integers (:class:`OptimizerState`) and any process can rebuild it.
+The schedules (WOA's ``a``, PSO's inertia) run on evaluations, ``t = n_evals / pop - 1``, which is
+the iteration index except for asynchronous drivers that hold individuals (:meth:`tell`).
 
 Constructor arguments are declared in ``_parameter_constraints`` and checked by
 :func:`ppps_bench.checks.validate` when the optimizer is built (and again by :meth:`start`).
@@ -14,7 +16,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from numbers import Real
 from typing import Any, ClassVar, Self
@@ -221,8 +223,12 @@ class PopulationOptimizer(ABC):
         return None
 
     @abstractmethod
-    def _move(self, state: OptimizerState, t: int, rng: np.random.Generator) -> np.ndarray:
-        """New positions after iteration ``t`` (may update ``state.extra`` in place)."""
+    def _move(self, state: OptimizerState, t: float, rng: np.random.Generator) -> np.ndarray:
+        """New positions after iteration ``t`` (may update ``state.extra`` in place).
+
+        ``t = n_evals / population_size - 1`` sets the schedules: the iteration index, or a
+        fraction of it when individuals were held (one evaluation moves time by 1 / pop).
+        """
 
     # ----- public API ------------------------------------------------------------------------
     def validate_params(self) -> None:
@@ -245,19 +251,33 @@ class PopulationOptimizer(ABC):
         """Positions to evaluate next, shape (population_size, dim) (a copy)."""
         return self._require_state().positions.copy()
 
-    def tell(self, fitness: np.ndarray) -> None:
-        """Report the fitness of the last :meth:`ask`, shape (population_size,)."""
+    def tell(self, fitness: np.ndarray, hold: Sequence[int] = ()) -> None:
+        """Report the fitness of the last :meth:`ask`, shape (population_size,), and move.
+
+        ``hold``: individuals still being evaluated (asynchronous drivers; their ``fitness`` is
+        +inf). They keep their position and algorithm rows (PSO velocity) through the move, so
+        their result can be told in a later generation; ``n_evals`` does not count them.
+        """
         state = self._require_state()
         f = self._check_fitness(fitness)
+        held = np.zeros(f.size, dtype=bool)
+        held[list(hold)] = True
+        if np.any(f[held] != np.inf):
+            raise ValueError("the fitness of a held individual must be +inf")
         i = int(np.argmin(f))
         if state.best_x is None or f[i] < state.best_f:
             state.best_f = float(f[i])
             state.best_x = state.positions[i].copy()
         self._observe(state, f)
         state.history.append(state.best_f)
-        state.n_evals += f.size
+        state.n_evals += int(f.size - held.sum())
         t = state.generation
-        state.positions = self._move(state, t, generation_rng(state.entropy, t + 1))
+        kept = state.positions[held], {k: v[held] for k, v in state.extra.items()}
+        schedule_t = state.n_evals / self.population_size - 1  # == t unless individuals were held
+        state.positions = self._move(state, schedule_t, generation_rng(state.entropy, t + 1))
+        state.positions[held] = kept[0]
+        for name, rows in kept[1].items():
+            state.extra[name][held] = rows
         state.generation = t + 1
 
     def tell_late(self, index: int, x: np.ndarray, fitness: float) -> None:

@@ -148,7 +148,7 @@ class PSO(PopulationOptimizer):
             e["pbest_f"][index] = f
             e["pbest_x"][index] = x
 
-    def _move(self, state: OptimizerState, t: int, rng: np.random.Generator) -> np.ndarray:
+    def _move(self, state: OptimizerState, t: float, rng: np.random.Generator) -> np.ndarray:
         assert state.best_x is not None
         e = state.extra
         frac = min(t / self.max_iter, 1.0)

@@ -51,18 +51,21 @@ evaluated.
 
 from __future__ import annotations
 
+import bisect
 import itertools
 import threading
+import time
 import warnings
 from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 import optuna
 from optuna.distributions import BaseDistribution, CategoricalDistribution
 from optuna.samplers import BaseSampler, RandomSampler
+from optuna.storages import InMemoryStorage
 from optuna.study import StudyDirection
 from optuna.trial import FrozenTrial, TrialState
 
@@ -87,6 +90,8 @@ FALLBACK_REASONS = {
     "enqueued": "the trial was enqueued with fixed parameters and takes no slot",
 }
 _RETRIES = 8  # re-reads after losing a cross-process write race, per trial
+_CLAIM_TIMEOUT_S = 2.0  # longest wait for another process's trial to decide on a slot
+_CLAIM_POLL_S = 0.002
 _MISSING = object()
 
 
@@ -98,6 +103,15 @@ class _Scan:
     intersection: dict[str, BaseDistribution] | None = None
     latest_number: int = -1
     latest: dict[str, BaseDistribution] | None = None  # of the latest completed trial
+
+
+@dataclass
+class _ClaimIndex:
+    """Slot claims of finished trials (immutable once finished) by (run, generation)."""
+
+    seen: int = 0  # trials[:seen] were looked at
+    open: list[int] = field(default_factory=list)  # those of them unfinished then
+    finished: dict[tuple[int, int], list[int]] = field(default_factory=dict)
 
 
 def _numeric(space: dict[str, BaseDistribution]) -> dict[str, BaseDistribution]:
@@ -143,6 +157,7 @@ class PopulationSampler(BaseSampler):
         self.restarts = 0
         self._warned: set[str] = set()
         self._scans: dict[tuple[int, int], _Scan] = {}
+        self._claim_index: dict[tuple[int, int], _ClaimIndex] = {}
         self._proposed: dict[int, frozenset[str]] = {}
         self._lock = threading.RLock()
 
@@ -178,6 +193,7 @@ class PopulationSampler(BaseSampler):
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._lock = threading.RLock()
+        self._scans, self._claim_index = {}, {}  # caches of another process's storages
 
     # ----- BaseSampler -----------------------------------------------------------------------
     def reseed_rng(self) -> None:
@@ -327,31 +343,87 @@ class PopulationSampler(BaseSampler):
     def _assign(self, study: optuna.Study, trial: FrozenTrial, space: BoxSpace) -> np.ndarray:
         """Give ``trial`` a slot: close generations that are fully owned, restart on a new space."""
         signature = space.signature()
+        shared = not isinstance(study._storage, InMemoryStorage)  # other processes may write
+        storage, tid = study._storage, trial._trial_id
         record = self._load(study)
         for attempt in itertools.count():
-            trust = attempt >= _RETRIES  # after repeated lost races: go on with our own record
+            trust = attempt >= _RETRIES  # after repeated lost races: go on with our own view
             if record is None or record["space"] != signature:
                 if record is not None:
                     self._note_restart(record["space"], signature)
                 new = self._new_run(record, space)
                 record = new if trust else self._store(study, new)
                 continue
-            optimizer = self._restore(record)
+            self._check_population(record)
             trials = study._get_trials(deepcopy=False, use_cache=False)
-            owners = self._owners(trials, record, space)
+            owners = self._owners(study, trials, record, space, exclude=trial.number)
             free = [k for k in range(self.population_size) if k not in owners]
-            if free:
-                break
-            new = self._close(study, optimizer, record, owners, trials, space)
-            record = new if trust else self._store(study, new)
-        state = optimizer.get_state()
-        k = free[0]
-        storage, tid = study._storage, trial._trial_id
-        storage.set_trial_system_attr(tid, self._attr("run"), record["run"])
-        storage.set_trial_system_attr(tid, self._attr("generation"), state.generation)
+            if not free:
+                new = self._close(study, record, owners, trials, space)
+                record = new if trust else self._store(study, new)
+                continue
+            generation, k = record["state"]["generation"], free[0]
+            x = np.asarray(record["state"]["positions"][k], dtype=float)
+            claim = {"run": record["run"], "generation": generation, "index": k, "x": x.tolist()}
+            if shared and not trust and not self._claim(study, trial, record, space, claim):
+                record = self._load(study)  # another process's trial owns slot k: retry
+                continue
+            storage.set_trial_system_attr(tid, self._attr("slot"), {**claim, "confirmed": True})
+            break
+        storage.set_trial_system_attr(tid, self._attr("generation"), generation)
         storage.set_trial_system_attr(tid, self._attr("index"), k)
-        storage.set_trial_system_attr(tid, self._attr("x"), state.positions[k].tolist())
-        return state.positions[k]
+        return x
+
+    def _claim(
+        self,
+        study: optuna.Study,
+        trial: FrozenTrial,
+        record: dict[str, Any],
+        space: BoxSpace,
+        claim: dict[str, Any],
+    ) -> bool:
+        """Claim a slot against other processes; True if ``trial`` may confirm it.
+
+        Write the unconfirmed claim, then read the slot's other claimants: a lower-numbered one
+        wins, and so does a higher-numbered one that already confirmed (it confirmed without
+        seeing us). A higher unconfirmed claimant is still deciding: wait until it confirms or
+        leaves (up to ``_CLAIM_TIMEOUT_S``, for a process that died meanwhile). Writing before
+        reading makes at least one of two claimants see the other, so one slot gets one owner.
+        """
+        key = self._attr("slot")
+        study._storage.set_trial_system_attr(trial._trial_id, key, {**claim, "confirmed": False})
+        deadline = time.monotonic() + _CLAIM_TIMEOUT_S
+        while True:
+            trials = study._get_trials(deepcopy=False, use_cache=False)
+            rivals = [
+                t
+                for t in self._claimants(study, trials, record)
+                if t.number != trial.number and self._claims(t, record, claim["index"], space)
+            ]
+            if any(t.number < trial.number or t.system_attrs[key]["confirmed"] for t in rivals):
+                return False
+            if not rivals or time.monotonic() > deadline:
+                return True
+            time.sleep(_CLAIM_POLL_S)
+
+    def _claims(self, t: FrozenTrial, record: dict[str, Any], k: int, space: BoxSpace) -> bool:
+        """Whether trial ``t`` holds a live claim of slot ``k`` of the current generation."""
+        claim = t.system_attrs.get(self._attr("slot"))
+        return (
+            claim is not None
+            and claim["index"] == k
+            and claim["generation"] == record["state"]["generation"]
+            and claim["run"] == record["run"]
+            and self._live(t, space)
+        )
+
+    def _live(self, t: FrozenTrial, space: BoxSpace) -> bool:
+        """Not cancelled, and running or finished holding its confirmed, proposed values."""
+        if t.system_attrs.get(CANCELLED_ATTR):
+            return False
+        if not t.state.is_finished():
+            return True
+        return t.system_attrs[self._attr("slot")]["confirmed"] and self._evaluated(t, space)
 
     def _new_run(self, previous: dict[str, Any] | None, space: BoxSpace) -> dict[str, Any]:
         if previous is None:
@@ -367,53 +439,90 @@ class PopulationSampler(BaseSampler):
             "space": space.signature(),
             "state": state.to_dict(),
             "pending": [],
+            "carried": [],
         }
 
-    def _restore(self, record: dict[str, Any]) -> PopulationOptimizer:
-        state = OptimizerState.from_dict(record["state"])
-        n_stored = state.positions.shape[0]
+    def _check_population(self, record: dict[str, Any]) -> None:
+        n_stored = len(record["state"]["positions"])
         if n_stored != self.population_size:
             raise ValueError(
                 f"{self._key}.population_size must match the study's stored run ({n_stored}), "
                 f"got {self.population_size}"
             )
-        return self._make_optimizer().set_state(state)
+
+    def _claimants(
+        self, study: optuna.Study, trials: list[FrozenTrial], record: dict[str, Any]
+    ) -> list[FrozenTrial]:
+        """Trials claiming a slot of the current generation, by number (incremental index)."""
+        key = (id(study._storage), study._study_id)
+        index = self._claim_index.get(key)
+        if index is None or index.seen > len(trials):
+            index = self._claim_index[key] = _ClaimIndex()
+        attr, still_open = self._attr("slot"), []
+        for n in [*index.open, *range(index.seen, len(trials))]:
+            t = trials[n]
+            if not t.state.is_finished():
+                still_open.append(n)
+            elif (claim := t.system_attrs.get(attr)) is not None:
+                bisect.insort(index.finished.setdefault((claim["run"], claim["generation"]), []), n)
+        index.open, index.seen = still_open, len(trials)
+        current = (record["run"], record["state"]["generation"])
+        numbers = list(index.finished.get(current, []))
+        for n in still_open:
+            claim = trials[n].system_attrs.get(attr)
+            if claim is not None and (claim["run"], claim["generation"]) == current:
+                bisect.insort(numbers, n)
+        return [trials[n] for n in numbers]
 
     def _owners(
-        self, trials: list[FrozenTrial], record: dict[str, Any], space: BoxSpace
+        self,
+        study: optuna.Study,
+        trials: list[FrozenTrial],
+        record: dict[str, Any],
+        space: BoxSpace,
+        exclude: int | None = None,
     ) -> dict[int, FrozenTrial]:
-        run, generation = record["run"], record["state"]["generation"]
-        k_run, k_gen, k_index = self._attr("run"), self._attr("generation"), self._attr("index")
+        """Slot -> owner in the current generation: its lowest-numbered confirmed claimant (or,
+        while none is, its lowest claimant still deciding); ``exclude``: a trial number."""
+        key, population = self._attr("slot"), range(self.population_size)
         owners: dict[int, FrozenTrial] = {}
-        for t in trials:
-            a = t.system_attrs
-            if a.get(k_gen) != generation or a.get(k_run) != run or a.get(CANCELLED_ATTR):
-                continue
-            k = a[k_index]
-            if k not in owners and (not t.state.is_finished() or self._evaluated(t, space)):
+        for k, number in record["carried"]:  # running owners of an earlier generation
+            t = trials[number]
+            if number != exclude and self._live(t, space):
                 owners[k] = t
+        for t in self._claimants(study, trials, record):
+            if t.number == exclude:
+                continue
+            k = t.system_attrs[key]["index"]
+            if k in population and self._claims(t, record, k, space):
+                held = owners.get(k)
+                if held is None or (
+                    not held.system_attrs[key]["confirmed"] and t.system_attrs[key]["confirmed"]
+                ):
+                    owners[k] = t
         return owners
 
     def _evaluated(self, trial: FrozenTrial, space: BoxSpace) -> bool:
         """Whether the trial holds the values proposed to it (it evaluated its point)."""
-        proposal = space.to_params(np.asarray(trial.system_attrs[self._attr("x")], dtype=float))
+        proposal = space.to_params(self._point(trial))
         return all(trial.params.get(n, _MISSING) == v for n, v in proposal.items())
+
+    def _point(self, trial: FrozenTrial) -> np.ndarray:
+        return np.asarray(trial.system_attrs[self._attr("slot")]["x"], dtype=float)
 
     def _close(
         self,
         study: optuna.Study,
-        optimizer: PopulationOptimizer,
         record: dict[str, Any],
         owners: dict[int, FrozenTrial],
         trials: list[FrozenTrial],
         space: BoxSpace,
     ) -> dict[str, Any]:
         """Fold in completed pending owners, tell the generation (running owners +inf), move."""
-        k_x, k_index = self._attr("x"), self._attr("index")
         order = [owners[k] for k in range(self.population_size)]
-        state = optimizer.get_state()
-        state.positions = np.array([t.system_attrs[k_x] for t in order], dtype=float)
-        optimizer.set_state(state)
+        state = OptimizerState.from_dict(record["state"])
+        state.positions = np.array([self._point(t) for t in order])
+        optimizer = self._make_optimizer().set_state(state)
         still_pending = []
         for number in record["pending"]:
             t = trials[number]
@@ -424,16 +533,23 @@ class PopulationSampler(BaseSampler):
                 and not t.system_attrs.get(CANCELLED_ATTR)
                 and self._evaluated(t, space)
             ):
-                x = np.asarray(t.system_attrs[k_x], dtype=float)
-                optimizer.tell_late(t.system_attrs[k_index], x, _fitness(study, t))
-        running = [t for t in order if not t.state.is_finished()]
-        optimizer.tell(np.array([np.inf if t in running else _fitness(study, t) for t in order]))
-        if running and not np.isfinite(optimizer.get_state().best_f):
-            optimizer.redraw()  # nothing known yet: more initial points, not a move toward junk
+                index = t.system_attrs[self._attr("slot")]["index"]
+                optimizer.tell_late(index, self._point(t), _fitness(study, t))
+        running = [k for k, t in enumerate(order) if not t.state.is_finished()]
+        f = np.array([np.inf if k in running else _fitness(study, t) for k, t in enumerate(order)])
+        if len(running) < len(order):  # the running owners stay where they are, in g + 1 too
+            optimizer.tell(f, hold=running)
+            pending, carried = still_pending, [[k, order[k].number] for k in running]
+        else:  # all still run: move blind (or redraw) and fold their values in later
+            optimizer.tell(f)
+            if not np.isfinite(optimizer.get_state().best_f):
+                optimizer.redraw()  # nothing known yet: more initial points, not a junk move
+            pending, carried = still_pending + [order[k].number for k in running], []
         return {
             **record,
             "state": optimizer.get_state().to_dict(),
-            "pending": still_pending + [t.number for t in running],
+            "pending": pending,
+            "carried": carried,
         }
 
     def _load(self, study: optuna.Study) -> dict[str, Any] | None:

@@ -108,7 +108,7 @@ class WOA(PopulationOptimizer):
             seed=seed,
         )
 
-    def _move(self, state: OptimizerState, t: int, rng: np.random.Generator) -> np.ndarray:
+    def _move(self, state: OptimizerState, t: float, rng: np.random.Generator) -> np.ndarray:
         assert state.best_x is not None
         frac = min(t / self.max_iter, 1.0)
         new = woa_move(state.positions, state.best_x, frac, rng, b=self.b, variant=self.variant)

@@ -111,16 +111,21 @@ def task(cfg: DictConfig) -> float:
     except ConfigError as exc:
         refuse(exc)
     state = sweep_state(hc.sweep.dir) if multirun else {}
+    group = ""
     if multirun:
         redact_file(Path(hc.sweep.dir) / "multirun.yaml")
     job = f"{hc.job.num + 1}/{state.get('n_jobs', '?')}" if multirun else ""
     name, tags = run_identity(cfg, components)
     tags["sweep_kind"] = state.get("kind", "single")
-    overrides = " ".join(o for o in hc.overrides.task if "env_set" not in o)
+    overrides = redact(" ".join(o for o in hc.overrides.task if "env_set" not in o))
     if multirun:
         print(job_line(job, f"start {name}: {overrides}"), flush=True)
     t0 = time.perf_counter()
-    with RunTracker(tracking, name, tags, state.get("parent_run_id")) as tracker:
+    group = str(OmegaConf.select(cfg, state["parent_per"])) if state.get("parent_per") else ""
+    parent = state.get("parents", {}).get(group)
+    if state:
+        tags["sweep_id"] = state["sweep_id"]
+    with RunTracker(tracking, name, tags, parent) as tracker:
         if tracker.run_id:
             (output_dir / RUN_ID_FILE).write_text(tracker.run_id)
         tracker.log_params(comparable_params(cfg))
@@ -137,6 +142,7 @@ def task(cfg: DictConfig) -> float:
         json.dumps(
             {
                 "label": tags["model_config"],
+                "group": group,
                 "seed": int(cfg.seed),
                 "trial": os.environ.get(TRIAL_ENV),
                 "params": overrides,
@@ -157,7 +163,13 @@ def task(cfg: DictConfig) -> float:
         )
         print_result(out, title, metrics)
         if tracker.run_id:
-            out.print(redact(f"MLflow run {tracker.run_id} in {tracking['uri']}"))
+            uri = str(tracking["uri"])
+            where = (
+                f"{uri.rstrip('/')}/#/experiments/{tracker.experiment_id}/runs/{tracker.run_id}"
+                if uri.startswith("http")
+                else f"{tracker.run_id} in {uri}"
+            )
+            out.print(redact(f"MLflow run {where}"), soft_wrap=True)
     metric = cfg.get("optimized_metric")
     return float("nan") if metric is None else float(metrics[metric])
 

@@ -23,6 +23,8 @@ from ppps_bench.checks import SEED, ParameterError, check_params
 from ppps_bench.config import build
 from ppps_bench.kinematics import Mechanism, TrajectorySpec, WorkspaceError, WorkspaceWarning
 from ppps_bench.models import Oracle
+from ppps_bench.models.guard import Guard
+from ppps_bench.pipeline.validation import cross_validate, validation_metric_names
 from ppps_bench.simulation import Cell, CellSpec, Dataset, DatasetSpec, build_dataset
 from ppps_bench.simulation.scoring import Score, evaluate_compensation, metric_names
 
@@ -129,6 +131,26 @@ def check_model(model: Any, n_train: int) -> None:
         )
 
 
+def guarded(model: Any, guard: Any) -> Any:
+    """``model`` wrapped in the configured :class:`~ppps_bench.models.guard.Guard` (or not)."""
+    mode = str(guard.get("mode", "off"))
+    if mode == "off":
+        return model
+    try:
+        check_params(
+            "Guard", Guard._parameter_constraints, {"mode": mode, "margin": guard.get("margin")}
+        )
+    except ParameterError as exc:
+        raise parameter_error("guard", exc) from None
+    return Guard(model, mode=mode, margin=float(guard.get("margin")))
+
+
+def logged_metric_names(validation: bool) -> list[str]:
+    """Every metric a run logs (DESIGN.md §6); ``validation`` adds the cross-validated ones."""
+    names = [*metric_names(), "guard/fraction_clipped", "guard/fraction_outside_box"]
+    return [*names, *validation_metric_names()] if validation else names
+
+
 def build_components(cfg: DictConfig) -> Components:
     """Instantiate and check every component; raises :class:`ConfigError` naming the key."""
     try:
@@ -142,13 +164,28 @@ def build_components(cfg: DictConfig) -> Components:
             raise ConfigError(
                 f"{key}._target_", f"{key}._target_ must build a {cls.__name__}, got {parts[key]!r}"
             )
+    parts["model"] = guarded(parts["model"], cfg.get("guard") or {"mode": "off"})
     check_model(parts["model"], parts["dataset"].n_train)
+    folds = OmegaConf.select(cfg, "validation.folds", default=0)
+    if not isinstance(folds, int) or isinstance(folds, bool) or folds == 1 or folds < 0:
+        raise ConfigError(
+            "validation.folds", f"validation.folds must be 0 (off) or an int >= 2, got {folds!r}"
+        )
+    if folds > parts["dataset"].n_train:
+        raise ConfigError(
+            "validation.folds",
+            f"validation.folds={folds} exceeds dataset.n_train={parts['dataset'].n_train}",
+        )
     metric = cfg.get("optimized_metric")
-    if metric is not None and metric not in metric_names():
+    names = logged_metric_names(folds > 0)
+    if metric is not None and metric not in names:
+        hint = (
+            "; validation/* needs validation.folds >= 2" if metric.startswith("validation/") else ""
+        )
         raise ConfigError(
             "optimized_metric",
-            f"optimized_metric must be null or a logged metric (DESIGN.md §6), got {metric!r}; "
-            f"e.g. {', '.join(metric_names()[:4])}, ...",
+            f"optimized_metric must be null or a logged metric (DESIGN.md §6), got {metric!r}"
+            f"{hint}; e.g. validation/rmse_drive_mm, after/mean_position_error_mm",
         )
     traj_spec = parts["trajectory"]
     try:
@@ -191,6 +228,13 @@ def run(
             cell, model, trajectory, dataset, limits=components.trajectory_spec.limits
         )
     score.metrics["fit_seconds"] = fit_seconds
+    if isinstance(model, Guard):
+        clipped, outside = model.flags(trajectory)
+        score.metrics["guard/fraction_clipped"] = float(clipped.mean())
+        score.metrics["guard/fraction_outside_box"] = float(outside.mean())
+    folds = int(OmegaConf.select(cfg, "validation.folds", default=0))
+    if folds:
+        score.metrics |= cross_validate(model, dataset.X_train, dataset.Y_train, folds, seed, mech)
     return Result(cell, dataset, trajectory, model, score, fit_seconds)
 
 
@@ -201,5 +245,5 @@ def run_config(cfg: DictConfig, reporter: AbstractContextManager[Any] | None = N
 
 def convergence(model: Any) -> list[float] | None:
     """Best fitness per iteration of a metaheuristic model, if it kept one."""
-    curve = getattr(model, "convergence_", None)
+    curve = getattr(getattr(model, "model_", model), "convergence_", None)
     return None if curve is None else [float(v) for v in np.asarray(curve).ravel()]

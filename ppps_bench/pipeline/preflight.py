@@ -14,6 +14,7 @@ import sys
 import urllib.error
 import urllib.request
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 from urllib.parse import urlparse
@@ -66,14 +67,14 @@ def check_database_url(key: str, url: str) -> None:
     try:
         parsed = make_url(url)
         parsed.get_dialect()
-    except (ArgumentError, ValueError) as exc:
-        raise ConfigError(key, f"{key}={redact(url)} is not a database URL: {exc}") from None
     except (NoSuchModuleError, ImportError) as exc:
         raise ConfigError(
             key,
             f"{key}={redact(url)}: no driver for {parsed.drivername} ({exc}); PostgreSQL needs "
             "psycopg 3: pip install 'ppps_bench[postgres]'",
         ) from None
+    except (ArgumentError, ValueError) as exc:
+        raise ConfigError(key, f"{key}={redact(url)} is not a database URL: {exc}") from None
     if parsed.drivername.startswith("sqlite"):
         if parsed.database and parsed.database != ":memory:":
             _writable(key, str(Path(parsed.database).expanduser().resolve().parent))
@@ -246,23 +247,45 @@ def _check_sampler(sampler: Any) -> None:
         raise ConfigError("hydra.sweeper.sampler", f"hydra.sweeper.sampler: {exc}") from None
 
 
-def check_multirun(cfg: DictConfig) -> int:
-    """Check the sweep and each of its jobs; returns the number of jobs checked."""
+@dataclass
+class SweepJobs:
+    """The jobs of a sweep: how many, and the composed config of each distinct one."""
+
+    n: int
+    configs: list[DictConfig]
+
+
+def check_multirun(cfg: DictConfig) -> SweepJobs:
+    """Check the sweep and each of its jobs (seeds aside, each distinct job once)."""
     from ppps_bench.config import compose
 
     check_sweeper(cfg)
     check_tracking(cfg.tracking)
     _writable("hydra.sweep.dir", str(cfg.hydra.sweep.dir))
     jobs = job_overrides(cfg)
+    hydra_overrides = [str(o) for o in cfg.hydra.overrides.hydra]  # e.g. hydra.searchpath
     seen: set[tuple[str, ...]] = set()
+    configs = []
     for overrides in jobs:
-        key = tuple(o for o in overrides if not o.startswith("seed="))  # seeds change nothing
+        seeds = [o.partition("=")[2] for o in overrides if o.startswith("seed=")]
+        key = tuple(o for o in overrides if not o.startswith("seed=")) + tuple(
+            s
+            for s in seeds
+            if not s.isdigit()  # a valid seed changes nothing to check
+        )
         if key in seen:
             continue
         seen.add(key)
-        job = compose([o for o in overrides if not o.startswith("hydra/")] or [])
+        try:
+            job = compose([*hydra_overrides, *overrides])
+        except Exception as exc:  # Hydra's composition errors: an unknown option, a bad key
+            message = str(exc).strip().splitlines()[0]
+            raise ConfigError(
+                "overrides", f"overrides: {message} (in the job {' '.join(overrides)})"
+            ) from None
         try:
             build_components(job)
         except ConfigError as exc:
             raise ConfigError(exc.key, f"{exc} (in the job {' '.join(overrides)})") from None
-    return len(jobs)
+        configs.append(job)
+    return SweepJobs(len(jobs), configs)

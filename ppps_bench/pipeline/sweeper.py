@@ -28,6 +28,7 @@ import random
 import sys
 import threading
 import time
+import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -42,6 +43,7 @@ from omegaconf import DictConfig, OmegaConf
 from optuna.trial import TrialState
 
 from ppps_bench.pipeline.secrets import redact
+from ppps_bench.pipeline.tracking import sqlite_lock
 
 #: the sampler targets a sweep config may build
 SAMPLER_TARGETS = ("optuna.samplers.*", "hydra_plugins.hydra_optuna_sweeper.*", "ppps_bench.*")
@@ -63,13 +65,14 @@ def make_storage(
         kwargs["connect_args"] = {"timeout": 60}
     for attempt in range(attempts):
         try:
-            return optuna.storages.RDBStorage(
-                url,
-                engine_kwargs=kwargs,
-                heartbeat_interval=heartbeat_interval,
-                grace_period=grace_period,
-            )
-        except Exception:  # another worker is creating the same tables right now
+            with sqlite_lock(url):
+                return optuna.storages.RDBStorage(
+                    url,
+                    engine_kwargs=kwargs,
+                    heartbeat_interval=heartbeat_interval,
+                    grace_period=grace_period,
+                )
+        except Exception:  # another host is creating the same tables right now
             if attempt == attempts - 1:
                 raise
             time.sleep(random.uniform(0.05, 0.3) * (attempt + 1))
@@ -226,7 +229,9 @@ class StudySweeper(Sweeper):
                     break
                 time.sleep(max(1, min(self.heartbeat_interval or 5, 5)))
                 continue  # another worker's trial may still fail: wait for it
-            trials = [study.ask() for _ in range(min(self.n_jobs, free))]
+            with warnings.catch_warnings():  # heartbeats are recorded by this sweeper itself
+                warnings.filterwarnings("ignore", message="Heartbeat of storage")
+                trials = [study.ask() for _ in range(min(self.n_jobs, free))]
             runnable = []
             for trial in trials:
                 if allowed(study, trial.number, self.n_trials):
@@ -269,7 +274,9 @@ class StudySweeper(Sweeper):
         if not self.storage or not self.heartbeat_interval:
             return 0
         before = len(study.get_trials(deepcopy=False, states=(TrialState.FAIL,)))
-        optuna.storages.fail_stale_trials(study)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            optuna.storages.fail_stale_trials(study)
         return len(study.get_trials(deepcopy=False, states=(TrialState.FAIL,))) - before
 
     def _overrides(

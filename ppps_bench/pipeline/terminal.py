@@ -158,7 +158,7 @@ def summary_table(rows: Sequence[Mapping[str, Any]], kind: str, metric: str | No
         for r in ranked[:5]:
             table.add_row(
                 str(r.get("trial", "?")),
-                r.get("params", ""),
+                r.get("shown", ""),
                 f"{r['metrics'].get(metric, float('nan')):.5g}",
                 f"{r['metrics'].get('after/mean_position_error_mm', float('nan')):.4g}",
             )
@@ -170,7 +170,8 @@ def summary_table(rows: Sequence[Mapping[str, Any]], kind: str, metric: str | No
         table.add_column(label, justify="right")
     groups: dict[str, list[Mapping[str, Any]]] = {}
     for r in ok:
-        groups.setdefault(r["label"], []).append(r)
+        key = f"{r['label']} ({r['group']})" if r.get("group") else r["label"]
+        groups.setdefault(key, []).append(r)
     order = sorted(
         groups, key=lambda g: _median([r["metrics"].get(HEADLINE[0][0], np.inf) for r in groups[g]])
     )
@@ -181,7 +182,4 @@ def summary_table(rows: Sequence[Mapping[str, Any]], kind: str, metric: str | No
                 format(_median([r["metrics"].get(key, np.nan) for r in groups[label]]), spec)
             )
         table.add_row(*cells)
-    failed = len(rows) - len(ok)
-    if failed:
-        table.caption = f"{failed} job(s) failed"
     return table

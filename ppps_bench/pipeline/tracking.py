@@ -13,6 +13,7 @@ with an end time by the next run started on the same host (tags ``host``, ``pid`
 
 from __future__ import annotations
 
+import fcntl
 import getpass
 import json
 import logging
@@ -23,10 +24,12 @@ import subprocess
 import sys
 import time
 import traceback
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 
@@ -52,6 +55,7 @@ def configure_environment(telemetry: bool = False) -> None:
         os.environ.setdefault("DO_NOT_TRACK", "true")
     for name in ("mlflow", "alembic"):  # store creation and migrations talk at INFO
         logging.getLogger(name).setLevel(logging.WARNING)
+    os.environ["MLFLOW_SUPPRESS_PRINTING_URL_TO_STDOUT"] = "true"  # it prints the password
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "2")
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR", "1")
     os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", "15")
@@ -131,18 +135,37 @@ def _retry(fn: Any, attempts: int = 8) -> Any:
     raise AssertionError("unreachable")
 
 
+@contextmanager
+def sqlite_lock(url: str) -> Iterator[None]:
+    """An exclusive lock on ``<db>.lock`` beside a SQLite database (no-op for other URLs):
+    processes that would create or migrate the same new database do it one at a time."""
+    if not url.startswith("sqlite:///"):
+        yield
+        return
+    db = Path(url.removeprefix("sqlite:///"))
+    db.parent.mkdir(parents=True, exist_ok=True)
+    with open(db.with_name(db.name + ".lock"), "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 def open_client(uri: str) -> Any:
     """An ``MlflowClient`` on ``uri`` whose store exists (created once, even by racing jobs)."""
-    if uri.startswith("sqlite:///"):
-        Path(uri.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
     from mlflow.tracking import MlflowClient
+
+    for name in ("mlflow", "alembic"):  # mlflow sets its own level on import
+        logging.getLogger(name).setLevel(logging.WARNING)
 
     def make() -> Any:
         client = MlflowClient(tracking_uri=uri)
-        client.search_experiments(max_results=1)  # forces the store's schema creation
+        client.search_experiments(max_results=1)  # creates or migrates the store's schema
         return client
 
-    return _retry(make)
+    with sqlite_lock(uri):
+        return _retry(make)
 
 
 def _artifact_uri(location: str | None) -> str | None:
@@ -328,72 +351,187 @@ def job_rows(sweep_dir: str | Path) -> list[dict[str, Any]]:
 
 
 class MlflowSweepCallback(Callback):
-    """Hydra callback of a multirun: checks every job before any starts, then keeps a parent
-    MLflow run whose id the jobs find in the sweep folder, and closes it with its true state.
+    """Hydra callback of a multirun: checks every job before any starts, then keeps the parent
+    MLflow run(s) whose ids the jobs find in the sweep folder, and closes them with their true
+    state and a summary of their jobs.
 
-    Each worker process of a shared Optuna study has its own sweep folder and its own parent.
+    One parent per multirun, or one per value of ``tracking.parent_per`` (e.g. ``cell.name``:
+    the benchmark has one parent per cell preset). Each worker process of a shared Optuna study
+    has its own sweep folder and its own parent. Parents carry ``sweep_id`` (the sweep folder's
+    name, shared with their children), ``sweep_kind`` and ``experiment``.
     """
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         from ppps_bench.pipeline.experiment import ConfigError
         from ppps_bench.pipeline.preflight import check_multirun, refuse
 
-        self._tracker: RunTracker | None = None
+        self._trackers: dict[str, RunTracker] = {}
         tracking = OmegaConf.to_container(config.tracking, resolve=True)
-        configure_environment(bool(tracking.get("telemetry", False)))  # type: ignore[union-attr]
+        assert isinstance(tracking, dict)
+        configure_environment(bool(tracking.get("telemetry", False)))
         try:
-            self._n_jobs = check_multirun(config)
+            jobs = check_multirun(config)
         except ConfigError as exc:
             refuse(exc)
+        except Exception:  # Hydra would only warn about it and run the sweep anyway
+            traceback.print_exc()
+            print("ppps-bench: the sweep could not be checked; nothing was run", file=sys.stderr)
+            sys.exit(1)
         sweep_dir = Path(config.hydra.sweep.dir)
         sweep_dir.mkdir(parents=True, exist_ok=True)
         self._kind = sweep_kind(config)
-        n_jobs = int(config.hydra.sweeper.n_trials) if self._kind == "optuna" else self._n_jobs
-        print(f"multirun {config.name}: {n_jobs} job(s) ({self._kind}) in {sweep_dir}", flush=True)
-        state: dict[str, Any] = {"n_jobs": n_jobs, "kind": self._kind, "parent_run_id": None}
-        if tracking.get("enabled"):  # type: ignore[union-attr]
-            tags = {"sweep": "true", "sweep_kind": self._kind, "experiment": str(config.name)}
-            tags |= git_info()
-            name = f"{config.name}-{self._kind}-{time.strftime('%Y-%m-%dT%H:%M:%S')}"
-            self._tracker = RunTracker(tracking, name, tags)  # type: ignore[arg-type]
-            self._tracker.__enter__()
-            state["parent_run_id"] = self._tracker.run_id
+        self._expected = int(config.hydra.sweeper.n_trials) if self._kind == "optuna" else jobs.n
+        print(
+            f"multirun {config.name}: {self._expected} job(s) ({self._kind}) in {sweep_dir}",
+            flush=True,
+        )
+        per = tracking.get("parent_per")
+        groups = sorted({str(OmegaConf.select(j, per)) for j in jobs.configs}) if per else [""]
+        state: dict[str, Any] = {
+            "n_jobs": self._expected,
+            "kind": self._kind,
+            "sweep_id": sweep_dir.name,
+            "parent_per": per,
+            "parents": {},
+        }
+        if tracking.get("enabled"):
+            stamp = time.strftime("%Y-%m-%dT%H:%M:%S")
+            for group in groups:
+                tags = {
+                    "sweep": "true",
+                    "sweep_kind": self._kind,
+                    "sweep_id": sweep_dir.name,
+                    "experiment": str(config.name),
+                }
+                if per:
+                    tags[per.split(".")[0]] = group
+                tags |= git_info()
+                name = "-".join(x for x in (str(config.name), group, self._kind, stamp) if x)
+                tracker = RunTracker(tracking, name, tags)
+                tracker.__enter__()
+                tracker.log_params({"sweep/n_jobs_planned": str(self._expected)})
+                self._trackers[group] = tracker
+                state["parents"][group] = tracker.run_id
         (sweep_dir / SWEEP_FILE).write_text(json.dumps(state))
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         exc_type, exc, _ = sys.exc_info()
         if not hasattr(self, "_kind"):
             return  # refused before the sweep began
-        self._print_summary(config)
-        tracker = getattr(self, "_tracker", None)
-        if tracker is None or not tracker.enabled or tracker.run_id is None:
-            return
+        rows = job_rows(config.hydra.sweep.dir)
+        searched = searched_keys(config)
+        for row in rows:
+            row["searched"] = searched
+        self._print_summary(config, rows)
+        for group, tracker in self._trackers.items():
+            mine = [r for r in rows if not group or r.get("group") == group]
+            self._close(config, tracker, mine, exc_type, exc)
+
+    def _close(
+        self, config: DictConfig, tracker: RunTracker, rows: list[dict[str, Any]], exc_type: Any,
+        exc: Any,
+    ) -> None:  # fmt: skip
         client = tracker.client
         children = client.search_runs(
             [tracker.experiment_id],
             filter_string=f"tags.mlflow.parentRunId = '{tracker.run_id}'",
             max_results=10000,
         )
-        failed = [r for r in children if r.info.status != "FINISHED"]
-        tracker.log_metrics({"sweep/n_jobs": len(children), "sweep/n_failed": len(failed)})
+        finished = [r for r in children if r.info.status == "FINISHED"]
+        n_failed = len(children) - len(finished)
+        metrics = {"sweep/n_jobs": float(len(children)), "sweep/n_failed": float(n_failed)}
+        metrics |= summary_metrics(rows)
+        metric = config.get("optimized_metric")
+        if self._kind == "optuna" and metric and rows:
+            best = best_row(rows, metric, str(config.hydra.sweeper.get("direction", "minimize")))
+            metrics[f"best/{metric}"] = float(best["metrics"][metric])
+            tracker.log_params({f"best.{k}": v for k, v in _params(best).items()})
+            tracker.set_tags({"best_trial": str(best.get("trial"))})
+            self._log_trials(config, tracker)
+        tracker.log_metrics({k: v for k, v in metrics.items() if np.isfinite(v)})
         if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
             status, error = "KILLED", "interrupted"
         elif exc_type is not None and not (issubclass(exc_type, SystemExit) and not exc.code):
             status, error = "FAILED", f"{exc_type.__name__}: {exc}"
-        elif failed:
-            status, error = "FAILED", f"{len(failed)} of {len(children)} job(s) did not finish"
+        elif n_failed:
+            status, error = "FAILED", f"{n_failed} of {len(children)} job(s) did not finish"
         else:
             status, error = "FINISHED", ""
         if error:
             tracker.set_tags({"error": error[:500]})
         client.set_terminated(tracker.run_id, status)
 
-    def _print_summary(self, config: DictConfig) -> None:
+    @staticmethod
+    def _log_trials(config: DictConfig, tracker: RunTracker) -> None:
+        """``trials.csv``: every trial of the study (number, state, value, params, run id)."""
+        import optuna
+        import pandas as pd
+
+        storage = config.hydra.sweeper.get("storage")
+        if not storage:
+            return
+        study = optuna.load_study(study_name=str(config.hydra.sweeper.study_name), storage=storage)
+        frame = pd.DataFrame(
+            [
+                {
+                    "number": t.number,
+                    "state": t.state.name,
+                    "value": t.value,
+                    **{f"params.{k}": v for k, v in t.params.items()},
+                    "mlflow_run_id": t.user_attrs.get("mlflow_run_id", ""),
+                }
+                for t in study.trials
+            ]
+        )
+        tracker.client.log_text(tracker.run_id, frame.to_csv(index=False), "trials.csv")
+
+    def _print_summary(self, config: DictConfig, rows: list[dict[str, Any]]) -> None:
         from ppps_bench.pipeline.terminal import console, summary_table
 
-        rows = job_rows(config.hydra.sweep.dir)
         direction = str(config.hydra.sweeper.get("direction", "minimize"))
         for row in rows:
             row["direction"] = direction
-        metric = config.get("optimized_metric")
-        console().print(summary_table(rows, self._kind, metric))
+            row["shown"] = " ".join(f"{k}={v}" for k, v in _params(row).items())
+        table = summary_table(rows, self._kind, config.get("optimized_metric"))
+        if self._kind != "optuna" and len(rows) < self._expected:
+            table.caption = f"{self._expected - len(rows)} job(s) did not finish"
+        console().print(table)
+
+
+def searched_keys(config: DictConfig) -> list[str]:
+    """The keys a sweep varies: its ``params`` and the sweep overrides of its command line."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    task = [str(o) for o in config.hydra.overrides.task]
+    parsed = OverridesParser.create().parse_overrides(task)
+    swept = [o.get_key_element() for o in parsed if o.is_sweep_override()]
+    return [*(str(k) for k in (config.hydra.sweeper.get("params") or {})), *swept]
+
+
+def _params(row: Mapping[str, Any]) -> dict[str, str]:
+    """The searched parameters of an Optuna trial's job (``key=value`` of its overrides)."""
+    searched = row.get("searched") or []
+    pairs = (o.partition("=") for o in str(row.get("params", "")).split())
+    return {k: v for k, _, v in pairs if k in searched}
+
+
+def best_row(rows: list[dict[str, Any]], metric: str, direction: str) -> dict[str, Any]:
+    """The job whose ``metric`` is best in ``direction``."""
+    sign = -1.0 if direction == "maximize" else 1.0
+    return min(rows, key=lambda r: sign * r["metrics"].get(metric, np.inf * sign))
+
+
+def summary_metrics(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """``median/<model config>/<metric>`` over a parent's finished jobs, for the headline
+    metrics: what a collapsed sweep shows in the MLflow UI."""
+    from ppps_bench.pipeline.terminal import HEADLINE
+
+    out: dict[str, float] = {}
+    labels = sorted({r["label"] for r in rows})
+    for label in labels:
+        mine = [r["metrics"] for r in rows if r["label"] == label]
+        for key, _, _ in HEADLINE:
+            values = [m[key] for m in mine if key in m and np.isfinite(m[key])]
+            if values:
+                out[f"median/{label}/{key}"] = float(np.median(values))
+    return out

@@ -22,11 +22,15 @@ import numpy as np
 
 from ppps_bench import paper
 from ppps_bench.checks import NON_NEGATIVE, POSITIVE_INT, Interval, ParameterError, one_of, validate
+from ppps_bench.kinematics.mechanism import Mechanism
+from ppps_bench.kinematics.trajectories import paper_eq20
 from ppps_bench.kinematics.workspace import LIMIT_MODES, SAMPLERS, PoseBox, sample_poses
 from ppps_bench.seeding import rng_for
 from ppps_bench.simulation.cell import Cell
 
 INPUTS = ("measured", "ideal")
+#: named sampling boxes (DatasetSpec.box)
+BOXES = ("paper_eq20", "workspace")
 FORMAT_VERSION = 1
 ARRAYS = ("ideal", "commanded", "reached", "measured", "delta_d", "train_idx", "test_idx")
 
@@ -39,9 +43,12 @@ class DatasetWarning(UserWarning):
 class DatasetSpec:
     """How to sample a dataset (paper §6.1: 600 poses, 500 train / 100 test).
 
-    ``box`` is ``[low(6), high(6)]`` in mm/deg, or ``None`` for the trajectory's per-axis range
-    widened by ``margin`` on each side (a learned model cannot be judged on poses it never saw
-    nearby). ``limits`` is the workspace-check mode applied to the sampled poses.
+    ``box`` is where the poses are sampled: ``"paper_eq20"`` (default) for the per-axis range of
+    the paper's Eq. 20 trajectory widened by ``margin`` on each side (the region the paper's
+    cell works in), ``"workspace"`` for :meth:`PoseBox.default`, or ``[low(6), high(6)]`` in
+    mm/deg. The box never depends on the configured verification trajectory, which fitting and
+    tuning must not see (DESIGN.md §9). ``limits`` is the workspace-check mode applied to the
+    sampled poses.
     """
 
     n: int = paper.PAPER_DATASET["n_poses"]
@@ -49,7 +56,7 @@ class DatasetSpec:
     sampler: str = "uniform"
     input: str = "measured"
     margin: float = 0.1
-    box: Any = None
+    box: Any = "paper_eq20"
     limits: str = "warn"
 
     _parameter_constraints: ClassVar[dict] = {
@@ -70,7 +77,7 @@ class DatasetSpec:
                 f"an int in [1, n - 1] = [1, {self.n - 1}] so that the test split is not empty",
                 self.n_train,
             )
-        if self.box is not None:
+        if self.box not in BOXES:
             try:
                 low, high = self.box
                 object.__setattr__(self, "box", (tuple(map(float, low)), tuple(map(float, high))))
@@ -87,12 +94,13 @@ class DatasetSpec:
     def n_test(self) -> int:
         return self.n - self.n_train
 
-    def resolve_box(self, trajectory: np.ndarray | None) -> PoseBox:
-        if self.box is not None:
-            return PoseBox(*self.box)
-        if trajectory is None:
-            raise ValueError("dataset.box is None: a trajectory is needed to derive the box")
-        return PoseBox.around(trajectory, self.margin)
+    def resolve_box(self, mechanism: Mechanism) -> PoseBox:
+        """The sampling box for ``mechanism`` (its home height)."""
+        if self.box == "paper_eq20":
+            return PoseBox.around(paper_eq20(home_z=mechanism.geometry.H), self.margin)
+        if self.box == "workspace":
+            return PoseBox.default(mechanism.geometry.H)
+        return PoseBox(*self.box)
 
 
 @dataclass
@@ -181,7 +189,7 @@ def build_dataset(
     Warns when ``trajectory`` leaves the sampled box.
     """
     spec = spec if spec is not None else DatasetSpec()
-    box = spec.resolve_box(trajectory)
+    box = spec.resolve_box(cell.nominal)
     if trajectory is not None and not box.contains(trajectory).all():
         outside = int((~box.contains(trajectory)).sum())
         warnings.warn(

@@ -61,6 +61,32 @@ def pose_metrics(before: np.ndarray, after: np.ndarray) -> dict[str, float]:
     )
     out["before/mean_position_error_mm"] = float(np.linalg.norm(before[:, :3], axis=1).mean())
     out["after/mean_position_error_mm"] = float(np.linalg.norm(after[:, :3], axis=1).mean())
+    out |= robust_metrics(before, after)
+    return out
+
+
+def robust_metrics(before: np.ndarray, after: np.ndarray) -> dict[str, float]:
+    """Tails and harm, on the norms ``|e[:3]|`` (mm) and ``|e[3:]|`` (deg) per pose.
+
+    ``harm/fraction_worse`` = share of poses with position error after > before;
+    ``harm/max_amplification`` = max over poses of after / before (poses with an error before
+    above round-off); ``harm/worst_increase_mm`` = max over poses of after - before (<= 0 when
+    no pose got worse).
+    """
+    out: dict[str, float] = {}
+    norms = {}
+    for phase, e in (("before", before), ("after", after)):
+        pos, att = np.linalg.norm(e[:, :3], axis=1), np.linalg.norm(e[:, 3:], axis=1)
+        norms[phase] = pos
+        out[f"{phase}/max_position_error_mm"] = float(pos.max())
+        out[f"{phase}/p95_position_error_mm"] = float(np.percentile(pos, 95))
+        out[f"{phase}/mean_attitude_error_deg"] = float(att.mean())
+        out[f"{phase}/max_attitude_error_deg"] = float(att.max())
+    b, a = norms["before"], norms["after"]
+    out["harm/fraction_worse"] = float(np.mean(a > b))
+    some = b > NOTHING_TO_IMPROVE
+    out["harm/max_amplification"] = float(np.max(a[some] / b[some])) if some.any() else float("nan")
+    out["harm/worst_increase_mm"] = float(np.max(a - b))
     return out
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 from sklearn.base import clone
+from synthetic import synthetic_dataset
 
 import ppps_bench.models as models
 from ppps_bench.checks import check_params
@@ -16,8 +17,8 @@ from ppps_bench.config import build, compose, conf_options
 from ppps_bench.models import (
     PSORBF,
     WOARBF,
-    GPCompensator,
     Compensator,
+    GPCompensator,
     KinematicCalibration,
     MLPCompensator,
     NoCompensation,
@@ -26,7 +27,6 @@ from ppps_bench.models import (
     load_model,
     save_model,
 )
-from synthetic import synthetic_dataset
 
 FAST = {"population_size": 10, "max_iter": 20}
 

@@ -6,8 +6,14 @@ shapes; ``xfail_strict`` makes a listed check that starts passing fail too. Sett
 so that the whole suite runs in seconds.
 """
 
+import re
+
 import pytest
-from sklearn.utils.estimator_checks import check_param_validation, parametrize_with_checks
+from sklearn.utils.estimator_checks import (
+    check_estimator,
+    check_param_validation,
+    parametrize_with_checks,
+)
 
 from ppps_bench.models import (
     PSORBF,
@@ -85,7 +91,35 @@ def expected_failed_checks(estimator):
     ESTIMATORS, expected_failed_checks=expected_failed_checks, xfail_strict=True
 )
 def test_scikit_learn_estimator_checks(estimator, check):
-    check(estimator)
+    try:
+        check(estimator)
+    except (AssertionError, ValueError) as exc:
+        if not estimator.__sklearn_tags__().input_tags.poses:
+            raise
+        # an expected failure (strict xfail): report it without the traceback into
+        # scikit-learn's checks, which pytest takes ~0.1 s to format each time
+        raise AssertionError(f"{type(exc).__name__}: {exc}") from None
+
+
+POSE_MESSAGE = re.compile(r"X \(poses\) must have shape \(N, 6\)|Y \(drive errors\) must have")
+
+
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.SkipTestWarning")
+@pytest.mark.parametrize(
+    "estimator",
+    [e for e in ESTIMATORS if expected_failed_checks(e)],
+    ids=lambda e: type(e).__name__,
+)
+def test_pose_models_fail_exactly_the_shape_checks_and_for_that_reason(estimator):
+    results = check_estimator(estimator, on_fail=None)
+    failed = [r for r in results if r["status"] == "failed"]
+    assert {r["check_name"] for r in failed} == set(SHAPE_CHECKS)
+    for r in failed:
+        exc, chain = r["exception"], []
+        while exc is not None:
+            chain.append(str(exc))
+            exc = exc.__cause__ or exc.__context__
+        assert any(POSE_MESSAGE.search(text) for text in chain), (r["check_name"], chain)
 
 
 @pytest.mark.parametrize("estimator", ESTIMATORS, ids=lambda e: type(e).__name__)

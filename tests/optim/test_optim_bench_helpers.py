@@ -45,21 +45,44 @@ def test_tracker_counts_and_caps_the_budget():
     np.testing.assert_array_equal(tr.best, [3.0, 1.0, 1.0, 0.5, -1.0])
 
 
-def test_batched_rbf_fitness_matches_per_candidate_loop():
-    f, lo, hi = bench.rbf_fitness(seed=5, n=40, hidden=3)
+def test_rbf_fitness_is_the_library_fitness_and_matches_a_per_candidate_loop():
+    from ppps_bench.models.metaheuristic_rbf import WOARBF
+
+    k, n = 3, 40
+    f, lo, hi = bench.rbf_fitness(seed=5, n=n, hidden=k)
     rng = np.random.default_rng(5)
-    X = rng.uniform(-1.0, 1.0, (40, 6))
+    X = rng.uniform(-1.0, 1.0, (n, 6))
     Y = np.sin(X @ rng.normal(size=(6, 6))) @ rng.normal(size=(6, 6)) * 0.1
     Y += 0.001 * rng.normal(size=Y.shape)
+    Z, U = (X - X.mean(0)) / X.std(0), (Y - Y.mean(0)) / Y.std(0)
+    model = WOARBF(n_centers=k)
+    assert model.width == "per_unit" and not model.paper_literal
+    assert lo.size == hi.size == 6 * k + k  # centres, then one log width per unit
+    np.testing.assert_allclose(lo[: 6 * k], np.tile(Z.min(0), k))
+    np.testing.assert_allclose(hi[: 6 * k], np.tile(Z.max(0), k))
     P = np.random.default_rng(1).uniform(lo, hi, (4, lo.size))
     want = []
-    for p in P:
-        C, s = p[:18].reshape(3, 6), p[18:]
-        phi = np.exp(-np.sum((X[:, None] - C[None]) ** 2, axis=2) / (2 * s**2))
-        phi = np.c_[phi, np.ones(40)]
-        w = np.linalg.solve(phi.T @ phi + 1e-8 * np.eye(4), phi.T @ Y)
-        want.append(np.mean((phi @ w - Y) ** 2))
+    for p in P:  # Eq. 12 with a bias unit, relative ridge, Eq. 19 MSE
+        C, s = p[: 6 * k].reshape(k, 6), np.exp(p[6 * k :])
+        phi = np.exp(-np.sum((Z[:, None] - C[None]) ** 2, axis=2) / (2 * s**2))
+        phi = np.c_[phi, np.ones(n)]
+        gram = phi.T @ phi
+        lam = model.ridge * np.trace(gram) / (k + 1)
+        w = np.linalg.solve(gram + lam * np.eye(k + 1), phi.T @ U)
+        want.append(np.mean((phi @ w - U) ** 2))
     np.testing.assert_allclose(f(P), want, rtol=1e-9)
+
+
+def test_rbf_fitness_calls_the_library(monkeypatch):
+    import ppps_bench.models.metaheuristic_rbf as mrbf
+
+    calls = []
+    real = mrbf.population_fitness
+    monkeypatch.setattr(mrbf, "population_fitness", lambda *a: calls.append(a) or real(*a))
+    f, lo, hi = bench.rbf_fitness(seed=0, n=30, hidden=2)
+    f(np.random.default_rng(0).uniform(lo, hi, (3, lo.size)))
+    assert len(calls) == 1 and calls[0][0].shape == (3, lo.size)
+    assert isinstance(calls[0][1], mrbf.SearchLayout)
 
 
 def test_run_one_uses_exactly_the_budget_and_records_checkpoints():

@@ -95,8 +95,12 @@ def record_of(study, sampler_cls):
     return study._storage.get_study_system_attrs(study._study_id)[f"{sampler_cls.__name__}:state"]
 
 
+def X_of(trials):
+    return np.array([[t.params["x0"], t.params["x1"]] for t in trials])
+
+
 @pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
-def test_trial_beyond_the_population_closes_the_generation_and_folds_late_values(
+def test_trial_beyond_the_population_closes_the_generation_and_carries_running_owners(
     sampler_cls, opt_cls
 ):
     key, late = sampler_cls.__name__, 2
@@ -108,28 +112,62 @@ def test_trial_beyond_the_population_closes_the_generation_and_folds_late_values
     for k, t in enumerate(gen0):
         if k != late:
             study.tell(t, float(y0[k]))
-    # slot `late` still runs: the next trial closes generation 0 with +inf there
-    opt.tell(np.where(np.arange(POP) == late, np.inf, y0))
-    gen1 = [study.ask(SPACE) for _ in range(POP)]
-    X1 = np.array([[t.params["x0"], t.params["x1"]] for t in gen1])
-    np.testing.assert_array_equal(X1, opt.ask())
+    # slot `late` still runs: the next trial closes generation 0; that individual stays put
+    opt.tell(np.where(np.arange(POP) == late, np.inf, y0), hold=[late])
+    gen1 = [study.ask(SPACE) for _ in range(POP - 1)]
+    X1 = opt.ask()
+    assert X1[late].tolist() == X0[late].tolist()
+    np.testing.assert_array_equal(X_of(gen1), np.delete(X1, late, axis=0))
     attrs = [study.trials[t.number].system_attrs for t in gen1]
     assert [(a[f"{key}:generation"], a[f"{key}:index"]) for a in attrs] == [
-        (1, k) for k in range(POP)
+        (1, k) for k in range(POP) if k != late
     ]
-    assert record_of(study, sampler_cls)["pending"] == [gen0[late].number]
-    # the late value is the best of all: it becomes the leader before the next move
+    assert record_of(study, sampler_cls)["carried"] == [[late, gen0[late].number]]
+    # its value arrives during generation 1 and is told there
     study.tell(gen0[late], -1.0)
     y1 = sphere(X1)
-    for t, v in zip(gen1, y1, strict=True):
+    for t, v in zip(gen1, np.delete(y1, late), strict=True):
         study.tell(t, float(v))
     nxt = study.ask(SPACE)
-    opt.tell_late(late, X0[late], -1.0)
+    y1[late] = -1.0
     opt.tell(y1)
     assert [nxt.params["x0"], nxt.params["x1"]] == opt.ask()[0].tolist()
-    assert opt.get_state().best_f == -1.0
-    assert record_of(study, sampler_cls)["pending"] == []
+    assert opt.get_state().best_f == -1.0 == record_of(study, sampler_cls)["state"]["best_f"]
+    assert record_of(study, sampler_cls)["carried"] == []
     assert not study.sampler.fallback_counts
+
+
+@pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
+def test_all_owners_running_moves_blind_and_folds_their_values_in_later(sampler_cls, opt_cls):
+    study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=0, search_space=SPACE))
+    opt = opt_cls(POP, GENS, seed=0, nan_policy="inf").start(LO, HI)
+    gen0 = [study.ask(SPACE) for _ in range(POP)]
+    for t in gen0:
+        study.tell(t, objective(t))
+    opt.tell(sphere(opt.ask()))
+    X1 = opt.ask()
+    gen1 = [study.ask(SPACE) for _ in range(POP)]  # a batch: all of generation 1 runs ...
+    first2 = study.ask(SPACE)  # ... when this trial asks: a move without their values
+    opt.tell(np.full(POP, np.inf))
+    X2 = opt.ask()
+    np.testing.assert_array_equal(X_of(gen1), X1)
+    assert [first2.params["x0"], first2.params["x1"]] == X2[0].tolist()
+    assert record_of(study, sampler_cls)["pending"] == [t.number for t in gen1]
+    y1 = sphere(X1)
+    y1[3] = -1.0
+    for t, v in zip(gen1, y1, strict=True):
+        study.tell(t, float(v))
+    rest2 = [study.ask(SPACE) for _ in range(POP - 1)]
+    y2 = sphere(X2)
+    for t, v in zip([first2, *rest2], y2, strict=True):
+        study.tell(t, float(v))
+    nxt = study.ask(SPACE)  # closes generation 2 after folding generation 1 in
+    for k in range(POP):
+        opt.tell_late(k, X1[k], y1[k])
+    opt.tell(y2)
+    assert [nxt.params["x0"], nxt.params["x1"]] == opt.ask()[0].tolist()
+    assert record_of(study, sampler_cls)["state"]["best_f"] == -1.0
+    assert record_of(study, sampler_cls)["pending"] == []
 
 
 @pytest.mark.parametrize("sampler_cls", [WOASampler, PSOSampler])
@@ -169,7 +207,8 @@ def test_n_jobs_4_every_trial_comes_from_a_generation(sampler_cls):
     slots = [(t.system_attrs[f"{key}:generation"], t.system_attrs[f"{key}:index"]) for t in trials]
     assert len(set(slots)) == len(trials)  # one trial per slot, none independent
     counts = Counter(g for g, _ in slots)
-    assert all(counts[g] == POP for g in range(max(counts)))
+    assert all(counts[g] <= POP for g in counts)
+    assert min(counts[g] for g in range(max(counts))) < POP  # running owners were carried
     assert not study.sampler.fallback_counts
     # generations overlapped: some trial finished after a trial of the next generation began
     gen = {t.number: g for t, (g, _) in zip(trials, slots, strict=True)}
@@ -379,10 +418,9 @@ def test_lowest_numbered_trial_owns_a_duplicated_individual():
     trials = [study.ask(SPACE) for _ in range(POP)]
     owner = study.trials[trials[0].number]
     dup_id = study._storage.create_new_trial(study._study_id)
-    for name in ("run", "generation", "index", "x"):
-        study._storage.set_trial_system_attr(
-            dup_id, f"{key}:{name}", owner.system_attrs[f"{key}:{name}"]
-        )
+    for name in ("slot", "generation", "index"):
+        attr = f"{key}:{name}"
+        study._storage.set_trial_system_attr(dup_id, attr, owner.system_attrs[attr])
     for name, value in owner.params.items():
         study._storage.set_trial_param(
             dup_id,

@@ -1,0 +1,72 @@
+"""K-fold cross-validation on the measured training split: what sweeps optimize.
+
+The training split is cut into K folds by a seeded permutation (stream ``folds``); each fold is
+predicted by a fresh copy of the model fitted on the other K - 1, so every training sample gets
+one out-of-fold prediction ``Δd_hat``. Nothing here sees the verification trajectory or the
+simulator's truth (DESIGN.md §9). Metrics:
+
+* ``validation/rmse_drive_mm``: ``sqrt(mean((Δd_hat - Δd)^2))`` over samples and drives;
+* ``validation/rmse_{drive}_mm``: the same per drive;
+* ``validation/rmse_position_mm``: the RMS of the position part of ``Jq^-1 (Δd_hat - Δd)``,
+  the pose error that the drive residual commands (nominal pose Jacobian at each input).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+
+from ppps_bench.axes import DRIVES
+from ppps_bench.kinematics import Mechanism
+from ppps_bench.seeding import rng_for
+
+
+def fresh(model: Any) -> Any:
+    """An unfitted copy of ``model`` (scikit-learn's ``clone`` where it applies)."""
+    from sklearn.base import BaseEstimator, clone
+
+    return clone(model) if isinstance(model, BaseEstimator) else copy.deepcopy(model)
+
+
+def out_of_fold(model: Any, X: np.ndarray, Y: np.ndarray, folds: int, seed: int) -> np.ndarray:
+    """Out-of-fold predictions (N, 6): each fold predicted by a model fitted on the others."""
+    if not 2 <= folds <= X.shape[0]:
+        raise ValueError(f"validation.folds must be in [2, n_train={X.shape[0]}], got {folds}")
+    parts = np.array_split(rng_for(seed, "folds").permutation(X.shape[0]), folds)
+    predicted = np.empty_like(Y)
+    for k, held in enumerate(parts):
+        rest = np.concatenate([p for j, p in enumerate(parts) if j != k])
+        predicted[held] = fresh(model).fit(X[rest], Y[rest]).predict(X[held])
+    return predicted
+
+
+def validation_metrics(
+    residual: np.ndarray, inputs: np.ndarray, mechanism: Mechanism
+) -> dict[str, float]:
+    """The ``validation/*`` metrics of drive residuals (N, 6) mm at ``inputs`` (N, 6)."""
+    out = {"validation/rmse_drive_mm": float(np.sqrt(np.mean(residual**2)))}
+    for k, drive in enumerate(DRIVES):
+        out[f"validation/rmse_{drive}_mm"] = float(np.sqrt(np.mean(residual[:, k] ** 2)))
+    Jq = mechanism.nominal.pose_jacobian(inputs)
+    pose = np.linalg.solve(Jq, residual[..., None])[..., 0]
+    out["validation/rmse_position_mm"] = float(np.sqrt(np.mean(np.sum(pose[:, :3] ** 2, axis=1))))
+    return out
+
+
+def cross_validate(
+    model: Any, X: np.ndarray, Y: np.ndarray, folds: int, seed: int, mechanism: Mechanism
+) -> dict[str, float]:
+    """K-fold cross-validated ``validation/*`` metrics of ``model`` on ``(X, Y)``."""
+    residual = out_of_fold(model, X, Y, folds, seed) - Y
+    return validation_metrics(residual, X, mechanism)
+
+
+def validation_metric_names() -> list[str]:
+    """The names :func:`cross_validate` logs."""
+    return [
+        "validation/rmse_drive_mm",
+        *(f"validation/rmse_{d}_mm" for d in DRIVES),
+        "validation/rmse_position_mm",
+    ]

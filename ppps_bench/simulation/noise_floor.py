@@ -1,0 +1,180 @@
+"""The measurement-noise floor: what an ideal estimator of the structural errors would leave.
+
+Linearized Cramér–Rao (DESIGN.md §5, §6 ``floor/mean_position_error_mm``), all Jacobians of the
+nominal mechanism (linearization at ``e = 0``), poses in [mm, deg]:
+
+1. Tracker pose covariance. The tracker fits ``w_k = p + R(theta) l_k`` to K noisy targets
+   (Kabsch = unweighted least squares). Linearized, ``dP = A dw`` with ``M = dw/dP`` (3K, 6)
+   (rows ``[I | dR/dtheta_j l_k]``) and ``A = (M^T M)^-1 M^T``, so
+   ``Sigma_P = A diag(sigma_k^2) A^T`` with ``sigma_k = MPE(d_k) / 2`` per coordinate.
+2. Residual covariance. The calibration residual ``r_i(e) = IK_e(P~_i) - q_i`` carries the
+   measurement noise through ``Jq = dq/dP``: ``Sigma_r,i = Jq Sigma_P,i Jq^T`` (6, 6).
+3. Fisher information of the 72 errors: ``F = sum_i G_i^T Sigma_r,i^-1 G_i`` with
+   ``G = dq_true/de``. Computed as ``W^T W`` of the whitened stack ``W_i = L_i^-1 G_i``
+   (``Sigma_r,i = L_i L_i^T``); with the column scaling ``D = 1 / ||W_j||`` (0 for zero
+   columns) and ``W D = U S V^T``, the identifiable subspace is ``B = D V_r``
+   (``s > rtol s_max``, as in :class:`~ppps_bench.models.KinematicCalibration`) and
+   ``F^+ = B S_r^-2 B^T``: a generalized inverse of F that equals the Moore–Penrose
+   pseudo-inverse on every identifiable (estimable) combination, which is all a trajectory
+   error sees when the trajectory's Jacobian lies in the span of the training one.
+4. Floor. ``dP_traj = J de`` with the error Jacobian ``J = -Jq^-1 G`` of the trajectory poses;
+   ``de ~ N(0, F^+)`` drawn by Monte Carlo, and the floor is ``E mean_traj |dP[:3]|``.
+
+The unweighted least squares of ``KinematicCalibration`` is not the efficient (generalized)
+least squares: its linearized covariance is the sandwich
+``B0 S0^-1 (sum_i U0_i^T Sigma_r,i U0_i) S0^-1 B0^T`` of the unwhitened stack ``G D0 = U0 S0
+V0^T``, ``B0 = D0 V0_r``; :attr:`NoiseFloor.unweighted_mean_position_error_mm` propagates it
+the same way (it is >= the floor).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ppps_bench.axes import POSE_WHAT
+from ppps_bench.checks import as_batch
+from ppps_bench.kinematics.rotations import rotation_and_derivatives
+from ppps_bench.kinematics.structural_errors import N_ERRORS
+from ppps_bench.simulation.cell import Cell
+from ppps_bench.simulation.tracker import LaserTracker
+
+__all__ = ["NoiseFloor", "noise_floor", "tracker_pose_covariance", "tracker_pose_jacobian"]
+
+DEG = np.pi / 180.0
+#: draws per chunk of the Monte Carlo (bounds memory to ~ 3 M chunk doubles)
+_CHUNK = 500
+
+
+@dataclass(frozen=True)
+class NoiseFloor:
+    """Result of :func:`noise_floor`; errors along the trajectory, mm and degrees.
+
+    ``mean_position_error_mm``: Monte Carlo ``E mean_traj |dP[:3]|`` (the floor);
+    ``mc_stderr_mm``: its Monte Carlo standard error; ``mean_attitude_error_deg``: the same for
+    ``|dP[3:]|``; ``rms_position_error_mm`` (M,): exact ``sqrt(trace Cov(dP[:3]))`` per pose;
+    ``unweighted_mean_position_error_mm``: the floor of the unweighted least squares (module
+    doc); ``rank``: rank of the Fisher information; ``n_draws``: Monte Carlo draws.
+    """
+
+    mean_position_error_mm: float
+    mc_stderr_mm: float
+    mean_attitude_error_deg: float
+    rms_position_error_mm: np.ndarray
+    unweighted_mean_position_error_mm: float
+    rank: int
+    n_draws: int
+
+
+def tracker_pose_jacobian(tracker: LaserTracker, poses: np.ndarray) -> np.ndarray:
+    """``A = dP~/dw`` (N, 6, 3K) of the rigid fit w.r.t. the target coordinates, mm/deg per mm.
+
+    ``A = (M^T M)^-1 M^T`` with ``M = dw/dP`` (N, 3K, 6): ``dw_k/dp = I`` and
+    ``dw_k/dtheta_j = (dR/dtheta_j) l_k`` (per degree); ``w`` is flattened target-major.
+    """
+    P, _ = as_batch(poses, "poses", POSE_WHAT)
+    _, dR = rotation_and_derivatives(P[:, 3:] * DEG)
+    targets = tracker.targets
+    n, k = P.shape[0], targets.shape[0]
+    M = np.empty((n, k, 3, 6))
+    M[..., :3] = np.eye(3)
+    M[..., 3:] = np.einsum("njab,kb->nkaj", dR, targets) * DEG
+    M = M.reshape(n, 3 * k, 6)
+    Mt = M.transpose(0, 2, 1)
+    return np.linalg.solve(Mt @ M, Mt)
+
+
+def tracker_pose_covariance(tracker: LaserTracker, poses: np.ndarray) -> np.ndarray:
+    """``Sigma_P = A diag(sigma^2) A^T`` (N, 6, 6) of ``tracker.measure`` at ``poses``, mm/deg.
+
+    ``sigma`` = ``tracker.sigma_mm`` at each target's distance from the tracker, the same for
+    its three coordinates; ``A`` from :func:`tracker_pose_jacobian`.
+    """
+    P, _ = as_batch(poses, "poses", POSE_WHAT)
+    dist = np.linalg.norm(tracker.target_points(P) - np.asarray(tracker.position_mm), axis=2)
+    var = np.repeat(tracker.sigma_mm(dist) ** 2, 3, axis=1)  # (N, 3K), target-major
+    A = tracker_pose_jacobian(tracker, P)
+    return np.einsum("nik,nk,njk->nij", A, var, A)
+
+
+def _scaled_svd(W: np.ndarray, rtol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """``W D = U S V^T`` with ``D = 1/||W_j||``; returns ``(B = D V_r, S_r, U_r, r)``."""
+    norms = np.linalg.norm(W, axis=0)
+    scale = np.divide(1.0, norms, out=np.zeros_like(norms), where=norms > 0)
+    U, s, Vt = np.linalg.svd(W * scale, full_matrices=False)
+    rank = int(np.sum(s > rtol * s[0])) if s[0] > 0 else 0
+    return scale[:, None] * Vt[:rank].T, s[:rank], U[:, :rank], rank
+
+
+def _mc_errors(
+    T: np.ndarray, rng: np.random.Generator, n_draws: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per draw, the trajectory means of ``|dP[:3]|`` and ``|dP[3:]|`` for ``dP = T z``.
+
+    ``T`` (M, 6, r) maps standard-normal ``z`` (r,) to the trajectory pose errors.
+    """
+    m, _, r = T.shape
+    pos, att = np.empty(n_draws), np.empty(n_draws)
+    for start in range(0, n_draws, _CHUNK):
+        z = rng.standard_normal((r, min(_CHUNK, n_draws - start)))
+        dP = (T.reshape(6 * m, r) @ z).reshape(m, 6, -1)
+        pos[start : start + z.shape[1]] = np.linalg.norm(dP[:, :3], axis=1).mean(axis=0)
+        att[start : start + z.shape[1]] = np.linalg.norm(dP[:, 3:], axis=1).mean(axis=0)
+    return pos, att
+
+
+def noise_floor(
+    cell: Cell,
+    train_inputs: np.ndarray,
+    trajectory: np.ndarray,
+    rng: np.random.Generator,
+    n_draws: int = 2000,
+    rtol: float = 1e-8,
+) -> NoiseFloor:
+    """The measurement-noise floor of ``cell`` for these training poses (module doc).
+
+    ``train_inputs`` (N, 6): the poses the tracker measured [mm, deg]; ``trajectory`` (M, 6);
+    ``rng`` draws ``de ~ N(0, F^+)`` (and the same normals for the unweighted variant);
+    ``rtol``: relative singular-value threshold of the identifiable subspace. Exactly 0
+    without a tracker or with a zero-MPE tracker.
+    """
+    X, _ = as_batch(train_inputs, "train_inputs", POSE_WHAT)
+    traj, _ = as_batch(trajectory, "trajectory", POSE_WHAT)
+    if not (isinstance(n_draws, int | np.integer) and n_draws >= 2):
+        raise ValueError(f"n_draws must be an integer >= 2, got {n_draws!r}")
+    nominal = cell.nominal
+    G = nominal.drive_error_jacobian(X)  # (N, 6, 72)
+    tracker = cell.tracker
+    if tracker is None or (tracker.mpe_um == 0 and tracker.mpe_um_per_m == 0):
+        rank = _scaled_svd(G.reshape(-1, N_ERRORS), rtol)[3]
+        zero = np.zeros(traj.shape[0])
+        return NoiseFloor(0.0, 0.0, 0.0, zero, 0.0, rank, int(n_draws))
+
+    Jq = nominal.pose_jacobian(X)  # (N, 6, 6)
+    sigma_r = Jq @ tracker_pose_covariance(tracker, X) @ Jq.transpose(0, 2, 1)
+    L = np.linalg.cholesky(sigma_r)
+    W = np.linalg.solve(L, G).reshape(-1, N_ERRORS)  # whitened: F = W^T W
+    B, s, _, rank = _scaled_svd(W, rtol)
+    J = nominal.error_jacobian(traj)  # (M, 6, 72)
+    T = J @ (B / s)  # dP = T z, z ~ N(0, I_r)  <=>  de = B S^-1 z ~ N(0, F^+)
+    pos, att = _mc_errors(T, rng, int(n_draws))
+    rms = np.sqrt(np.einsum("mik,mik->m", T[:, :3], T[:, :3]))
+
+    # unweighted least squares (KinematicCalibration): sandwich covariance in its own basis
+    B0, s0, U0, r0 = _scaled_svd(G.reshape(-1, N_ERRORS), rtol)
+    U0 = U0.reshape(-1, 6, r0)
+    meat = np.einsum("nia,nij,njb->ab", U0, sigma_r, U0)
+    cov_theta = meat / np.outer(s0, s0)
+    evals, evecs = np.linalg.eigh(cov_theta)
+    root = evecs * np.sqrt(np.clip(evals, 0.0, None))
+    pos0, _ = _mc_errors(J @ (B0 @ root), rng, int(n_draws))
+    return NoiseFloor(
+        mean_position_error_mm=float(pos.mean()),
+        mc_stderr_mm=float(pos.std(ddof=1) / np.sqrt(n_draws)),
+        mean_attitude_error_deg=float(att.mean()),
+        rms_position_error_mm=rms,
+        unweighted_mean_position_error_mm=float(pos0.mean()),
+        rank=rank,
+        n_draws=int(n_draws),
+    )
