@@ -41,5 +41,5 @@ hydra:
   job:
     chdir: false
   callbacks:
-    mlflow_sweep:
-      _target_: ppps_bench.pipeline.tracking.MlflowSweepCallback
+    pipeline:
+      _target_: ppps_bench.pipeline.tracking.PipelineCallback

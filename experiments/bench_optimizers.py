@@ -517,6 +517,10 @@ def concurrency_study(args: argparse.Namespace) -> dict:
                         sum(r["overlapped_generations"] for r in many_runs)
                         / max(1, sum(r["generations"] - 1 for r in many_runs))
                     ),
+                    "generations": [
+                        float(np.mean([r["generations"] for r in sel if r["workers"] == w]))
+                        for w in (1, args.conc_workers)
+                    ],
                     "independent_trials": sum(r["independent_trials"] for r in sel),
                     "duplicated_slots": sum(r["duplicated_slots"] for r in sel),
                 }
@@ -554,15 +558,18 @@ def write_concurrency(payload: dict, out: Path) -> None:
         f"{cfg['latency_ms']} ms x 0.5..1.5 per trial): median [Q1, Q3] over {cfg['seeds']} "
         f"seeds. p: Wilcoxon signed-rank, 1 vs {w} workers paired by seed (two-sided). "
         f"Overlap: share of generations told while one of their trials still ran "
-        f"({w} workers). Independent / duplicated: trials not proposed by a generation, and "
+        f"({w} workers). Generations: mean count (a generation closes when a trial finds all of "
+        "its slots owned; running owners are carried into the next one, so it hands out fewer "
+        "new points). Independent / duplicated: trials not proposed by a generation, and "
         "slots evaluated twice (all runs).",
         "",
         f"| sampler | problem | 1 worker | {w} workers | p | {w}w better / 1w better "
-        "| overlap | independent | duplicated |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| generations 1w / {w}w | overlap | independent | duplicated |".replace("{w}", str(w)),
+        "|---|---|---|---|---|---|---|---|---|---|",
         *[
             f"| {r['algorithm']}Sampler | {r['problem']} | {fmt(r['one'])} | {fmt(r['many'])} | "
             f"{r['p_value']:.2g} | {r['many_better']} / {r['one_better']} | "
+            f"{r['generations'][0]:.0f} / {r['generations'][1]:.0f} | "
             f"{r['overlapped_share']:.0%} | {r['independent_trials']} | {r['duplicated_slots']} |"
             for r in payload["summary"]
         ],

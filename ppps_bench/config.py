@@ -11,7 +11,9 @@ Resolvers:
   signature of the enclosing node's ``_target_``: every default is written once, in the class,
   while the YAML still lists each key so that it can be overridden (``model.n_centers=30``);
 * ``${cwd:}`` is the working directory at startup: outputs go under it, never into
-  site-packages.
+  site-packages;
+* ``${eval_sum:a,b}`` is ``a + b`` (a dataset of ``n_train`` poses plus a fixed test split);
+* ``${pid:}`` is this process's id (sweep folders of workers started in the same second).
 """
 
 from __future__ import annotations
@@ -80,6 +82,8 @@ if not OmegaConf.has_resolver("default"):
     OmegaConf.register_resolver("default", _default_resolver)
 if not OmegaConf.has_resolver("cwd"):
     OmegaConf.register_resolver("cwd", os.getcwd)
+if not OmegaConf.has_resolver("eval_sum"):
+    OmegaConf.register_resolver("eval_sum", lambda *terms: sum(terms))
 if not OmegaConf.has_resolver("pid"):
     OmegaConf.register_resolver("pid", os.getpid, use_cache=True)
 

@@ -21,8 +21,8 @@ from typing import Any, ClassVar, Self
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin, clone
 
-from ppps_bench.checks import NON_NEGATIVE, as_batch, one_of
 from ppps_bench.axes import DRIVE_WHAT, POSE_WHAT
+from ppps_bench.checks import NON_NEGATIVE, as_batch, one_of
 
 GUARD_MODES = ("clip", "project")
 

@@ -4,28 +4,37 @@ One trial evaluates one individual. The sampler keeps no optimizer state in memo
 it, so any worker (thread, process, resumed run with a new sampler instance) continues the run.
 ``<key>`` is the class name (``WOASampler``):
 
-- study system attr ``"<key>:state"``: the current run: its number ``run``, search-space
-  ``space``, ``state`` (``OptimizerState.to_dict()``; its ``positions`` are handed out),
-  ``pending`` (trial numbers, below) and the seed ``entropy0``;
-- trial system attrs ``"<key>:run"``, ``"<key>:generation"``, ``"<key>:index"``, ``"<key>:x"``
-  (the internal point evaluated) on every trial the population proposes.
+- study system attr ``"<key>:state"``: the current run: ``run`` (its number), ``space``,
+  ``state`` (``OptimizerState.to_dict()``; its ``positions`` are handed out), ``carried`` and
+  ``pending`` (below) and the seed ``entropy0``;
+- trial system attrs ``"<key>:slot"`` (``run``, ``generation``, ``index`` and the internal point
+  ``x``: the trial's claim), then ``"<key>:generation"`` and ``"<key>:index"``, on every trial the
+  population proposed.
 
-**Owners.** A trial owns slot ``k`` of generation ``g`` if it is the lowest-numbered trial holding
-it that is not cancelled (trial system attr :data:`CANCELLED_ATTR`, set by a runner that asked a
-trial it will not run) and, once finished, holds the proposed values (a trial that failed before
-suggesting them evaluated nothing). A finished owner's fitness is its value (negated when
-maximizing) if COMPLETE, +inf if FAIL or PRUNED (also when Optuna's heartbeat failed it after its
-process died). A slot without an owner goes to the next trial.
+**Owners.** A slot ``(generation, index)`` is owned by its lowest-numbered live claimant: not
+cancelled (trial system attr :data:`CANCELLED_ATTR`, set by a runner on a trial it asked but
+will not run) and running, or finished holding the proposed values (a trial that failed before
+suggesting them evaluated nothing). A slot without an owner goes to the next trial. A finished
+owner's fitness is its value (negated when maximizing) if COMPLETE, else +inf (FAIL, PRUNED,
+failed by Optuna's heartbeat after its process died). Across processes a claim counts once its
+trial has written ``<key>:generation``: claim, read the other claimants, and yield to a lower
+number or to a confirmed one (``_claim``), so one slot gets one trial without a lock.
 
-**In-flight policy: asynchronous generations** (never wait, never fall back to random search).
-A trial takes the lowest free slot of the current generation. When every slot has an owner but
-some owners still run (``n_jobs``, several processes, batched ``study.ask``), the generation
-closes anyway: the optimizer is told the finished owners' fitness and +inf for the running ones,
-which become *pending*; it moves the population and the trial takes slot 0 of ``g + 1``. Before
-each later move, pending owners that have completed are folded in by
-:meth:`~ppps_bench.optim.base.PopulationOptimizer.tell_late` (the leader becomes their point if
-better; PSO updates that particle's personal best). With all of a generation told before the next
-trial asks (one worker), nothing is pending and the trials reproduce the direct optimizer exactly.
+**In-flight policy: asynchronous generations, no waiting, no random fallback.** A trial takes the
+lowest free slot of the current generation ``g``. When every slot is owned, the next trial closes
+``g`` whatever still runs and takes a slot of ``g + 1``:
+
+- some owners finished: the optimizer is told their fitness; the running owners are *carried*:
+  they hold their position (and PSO velocity) through the move, own the same slot in ``g + 1``
+  and are told there (``PopulationOptimizer.tell(..., hold=...)``; asynchronous PSO/WOA: an
+  individual moves only once its own result is known);
+- all owners still run (more trials in flight than the population): a blind move, their values
+  *pending* and folded in before a later move (``tell_late``: leader; PSO personal best), or,
+  while no finite value is known at all, fresh uniform draws (``redraw``).
+
+Schedules run on evaluations, so carried individuals do not age the run. With each generation
+told before the next trial asks (one worker) nothing is carried or pending, and the trials are
+exactly the direct optimizer's.
 
 **Search space.** ``search_space`` given to the constructor (fixed), or inferred: the intersection
 of the completed trials' distributions, as ``optuna.search_space.IntersectionSearchSpace``, except
@@ -36,17 +45,15 @@ run's, the sampler warns once and starts a new run there (fresh population, sche
 ``t = 0``, seed derived from the first run's).
 
 **Fallbacks** to the independent sampler (``RandomSampler(seed)`` by default) are counted per
-reason in :attr:`PopulationSampler.fallback_counts` and warned once per reason: ``"startup"``
-(inferred space, nothing completed yet), ``"categorical"``, ``"not in search space"`` (a
-conditional or later parameter, or one missing from ``search_space``), ``"search-space change"``
-(the proposal lies outside this trial's distribution of the parameter) and ``"enqueued"`` (a trial
-with fixed parameters takes no slot).
+reason in :attr:`PopulationSampler.fallback_counts` and warned once per reason
+(:data:`FALLBACK_REASONS`): ``"startup"`` (inferred space, nothing completed yet),
+``"categorical"``, ``"not in search space"``, ``"search-space change"`` (the proposal lies outside
+this trial's distribution) and ``"enqueued"`` (a trial with fixed parameters takes no slot).
 
-The tol/stall criteria do not apply (``n_trials`` ends a study); beyond ``max_iter`` generations
-the schedules stay at their final value. A stored run's seed wins over a new instance's. Writes
-of the study attr are last-writer-wins with a re-read, so a cross-process race can at worst give
-two trials one slot (the lower number owns it); the optimizer is always told the points the owners
-evaluated.
+The tol/stall criteria do not apply (``n_trials`` ends a study); beyond ``max_iter`` generations'
+worth of evaluations the schedules stay at their final value. A stored run's seed wins over a new
+instance's. The study attr is last-writer-wins with a re-read; the optimizer is always told the
+points its owners evaluated.
 """
 
 from __future__ import annotations
@@ -99,7 +106,8 @@ _MISSING = object()
 class _Scan:
     """Incremental intersection of the completed trials' distributions of one study."""
 
-    cursor: int = 0  # trials before it are finished and folded in
+    seen: int = 0  # trials[:seen] were looked at
+    open: list[int] = field(default_factory=list)  # those of them unfinished then
     intersection: dict[str, BaseDistribution] | None = None
     latest_number: int = -1
     latest: dict[str, BaseDistribution] | None = None  # of the latest completed trial
@@ -299,23 +307,24 @@ class PopulationSampler(BaseSampler):
         trials = study._get_trials(deepcopy=False, use_cache=False)
         key = (id(study._storage), study._study_id)
         scan = self._scans.get(key)
-        if scan is None or scan.cursor > len(trials):
+        if scan is None or scan.seen > len(trials):
             scan = self._scans[key] = _Scan()
-        first_open = None
-        for t in trials[scan.cursor :]:
+        still_open = []
+        for n in [*scan.open, *range(scan.seen, len(trials))]:
+            t = trials[n]
             if not t.state.is_finished():
-                first_open = t.number if first_open is None else first_open
-                continue
-            if t.state != TrialState.COMPLETE:
-                continue
-            d = t.distributions
-            if scan.intersection is None:
-                scan.intersection = dict(d)
-            else:
-                scan.intersection = {n: v for n, v in scan.intersection.items() if d.get(n) == v}
-            if t.number > scan.latest_number:
-                scan.latest_number, scan.latest = t.number, dict(d)
-        scan.cursor = len(trials) if first_open is None else first_open
+                still_open.append(n)
+            elif t.state == TrialState.COMPLETE:
+                d = t.distributions
+                if scan.intersection is None:
+                    scan.intersection = dict(d)
+                else:
+                    scan.intersection = {
+                        k: v for k, v in scan.intersection.items() if d.get(k) == v
+                    }
+                if n > scan.latest_number:
+                    scan.latest_number, scan.latest = n, dict(d)
+        scan.open, scan.seen = still_open, len(trials)
         return scan
 
     def _nothing_completed(self, study: optuna.Study) -> bool:
@@ -365,11 +374,13 @@ class PopulationSampler(BaseSampler):
             generation, k = record["state"]["generation"], free[0]
             x = np.asarray(record["state"]["positions"][k], dtype=float)
             claim = {"run": record["run"], "generation": generation, "index": k, "x": x.tolist()}
-            if shared and not trust and not self._claim(study, trial, record, space, claim):
+            if not shared or trust:
+                storage.set_trial_system_attr(tid, self._attr("slot"), claim)
+            elif not self._claim(study, trial, record, space, claim):
                 record = self._load(study)  # another process's trial owns slot k: retry
                 continue
-            storage.set_trial_system_attr(tid, self._attr("slot"), {**claim, "confirmed": True})
             break
+        # the generation attr confirms the claim (see _claim)
         storage.set_trial_system_attr(tid, self._attr("generation"), generation)
         storage.set_trial_system_attr(tid, self._attr("index"), k)
         return x
@@ -384,14 +395,15 @@ class PopulationSampler(BaseSampler):
     ) -> bool:
         """Claim a slot against other processes; True if ``trial`` may confirm it.
 
-        Write the unconfirmed claim, then read the slot's other claimants: a lower-numbered one
-        wins, and so does a higher-numbered one that already confirmed (it confirmed without
-        seeing us). A higher unconfirmed claimant is still deciding: wait until it confirms or
-        leaves (up to ``_CLAIM_TIMEOUT_S``, for a process that died meanwhile). Writing before
-        reading makes at least one of two claimants see the other, so one slot gets one owner.
+        Write the claim (``<key>:slot``), then read the slot's other claimants: a lower-numbered
+        one wins, and so does a higher-numbered one that already confirmed (wrote its
+        ``<key>:generation``: it confirmed without seeing us). A higher unconfirmed claimant is
+        still deciding: wait until it confirms or leaves (up to ``_CLAIM_TIMEOUT_S``, for a
+        process that died meanwhile). Writing before reading makes at least one of two
+        claimants see the other, so one slot gets one owner.
         """
         key = self._attr("slot")
-        study._storage.set_trial_system_attr(trial._trial_id, key, {**claim, "confirmed": False})
+        study._storage.set_trial_system_attr(trial._trial_id, key, claim)
         deadline = time.monotonic() + _CLAIM_TIMEOUT_S
         while True:
             trials = study._get_trials(deepcopy=False, use_cache=False)
@@ -400,7 +412,7 @@ class PopulationSampler(BaseSampler):
                 for t in self._claimants(study, trials, record)
                 if t.number != trial.number and self._claims(t, record, claim["index"], space)
             ]
-            if any(t.number < trial.number or t.system_attrs[key]["confirmed"] for t in rivals):
+            if any(t.number < trial.number or self._confirmed(t) for t in rivals):
                 return False
             if not rivals or time.monotonic() > deadline:
                 return True
@@ -423,7 +435,10 @@ class PopulationSampler(BaseSampler):
             return False
         if not t.state.is_finished():
             return True
-        return t.system_attrs[self._attr("slot")]["confirmed"] and self._evaluated(t, space)
+        return self._confirmed(t) and self._evaluated(t, space)
+
+    def _confirmed(self, t: FrozenTrial) -> bool:
+        return self._attr("generation") in t.system_attrs
 
     def _new_run(self, previous: dict[str, Any] | None, space: BoxSpace) -> dict[str, Any]:
         if previous is None:
@@ -488,7 +503,8 @@ class PopulationSampler(BaseSampler):
         owners: dict[int, FrozenTrial] = {}
         for k, number in record["carried"]:  # running owners of an earlier generation
             t = trials[number]
-            if number != exclude and self._live(t, space):
+            same = (t.system_attrs[key]["run"], t.system_attrs[key]["index"]) == (record["run"], k)
+            if number != exclude and same and self._live(t, space):
                 owners[k] = t
         for t in self._claimants(study, trials, record):
             if t.number == exclude:
@@ -496,9 +512,7 @@ class PopulationSampler(BaseSampler):
             k = t.system_attrs[key]["index"]
             if k in population and self._claims(t, record, k, space):
                 held = owners.get(k)
-                if held is None or (
-                    not held.system_attrs[key]["confirmed"] and t.system_attrs[key]["confirmed"]
-                ):
+                if held is None or (not self._confirmed(held) and self._confirmed(t)):
                     owners[k] = t
         return owners
 
@@ -518,7 +532,7 @@ class PopulationSampler(BaseSampler):
         trials: list[FrozenTrial],
         space: BoxSpace,
     ) -> dict[str, Any]:
-        """Fold in completed pending owners, tell the generation (running owners +inf), move."""
+        """Fold in completed pending owners, tell the generation and move (module doc)."""
         order = [owners[k] for k in range(self.population_size)]
         state = OptimizerState.from_dict(record["state"])
         state.positions = np.array([self._point(t) for t in order])

@@ -72,8 +72,9 @@ class WOA(PopulationOptimizer):
         variant: ``"reference"`` (default, faithful) or ``"whole_vector"``.
         b: logarithmic spiral constant (Eq. 2.5), > 0.
 
-    Example:
-        >>> res = WOA(population_size=50, max_iter=500, tol=1e-5, seed=0).minimize(f, lo, hi)
+    Example (the paper's settings, :data:`~ppps_bench.optim.DEFAULTS`: 50 whales, 500
+    iterations, stop at f <= 1e-5):
+        >>> res = WOA(**DEFAULTS, seed=0).minimize(f, lo, hi)
     """
 
     algorithm = "woa"

@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from ppps_bench.config import CONF_PATH, CONFIG_NAME, HYDRA_WHITELIST
+from ppps_bench.kinematics import WorkspaceWarning
 from ppps_bench.pipeline.experiment import (
     Components,
     ConfigError,
@@ -30,7 +32,7 @@ from ppps_bench.pipeline.experiment import (
     run,
 )
 from ppps_bench.pipeline.outputs import write_outputs
-from ppps_bench.pipeline.preflight import check_run, refuse
+from ppps_bench.pipeline.preflight import refuse
 from ppps_bench.pipeline.secrets import redact, redact_file, redact_hydra_folder
 from ppps_bench.pipeline.sweeper import RUN_ID_FILE, STUDY_ENV, TRIAL_ENV
 from ppps_bench.pipeline.terminal import (
@@ -72,13 +74,16 @@ def run_identity(cfg: DictConfig, components: Components) -> tuple[str, dict[str
     """The run name (``<model>-<cell>-s<seed>[-t<trial>]``) and its tags."""
     choices = HydraConfig.get().runtime.choices
     model = str(choices.get("model") or type(components.model).__name__)
+    inner = getattr(components.model, "model", components.model)  # the guarded model
     trial = os.environ.get(TRIAL_ENV)
     name = f"{model}-{components.cell_spec.name}-s{cfg.seed}" + (f"-t{trial}" if trial else "")
     tags = {
         "experiment": str(cfg.name),
-        "model": type(components.model).__name__,
+        "model": type(inner).__name__,
         "model_config": model,
-        "model_label": str(getattr(components.model, "label", type(components.model).__name__)),
+        "model_label": str(getattr(inner, "label", type(inner).__name__))
+        + (f" + guard {components.model.mode}" if inner is not components.model else ""),
+        "guard": str(getattr(components.model, "mode", "off")),
         "cell": components.cell_spec.name,
         "seed": str(cfg.seed),
         "trajectory": components.trajectory_spec.kind,
@@ -106,8 +111,10 @@ def task(cfg: DictConfig) -> float:
     tracking = OmegaConf.to_container(cfg.tracking, resolve=True)
     assert isinstance(tracking, dict)
     configure_environment(bool(tracking.get("telemetry", False)))
-    try:  # a multirun's callback has already checked the sweep and every job
-        components = build_components(cfg) if multirun else check_run(cfg)
+    try:  # PipelineCallback has already checked this run (or the sweep and every job)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", WorkspaceWarning)  # reported by the check
+            components = build_components(cfg)
     except ConfigError as exc:
         refuse(exc)
     state = sweep_state(hc.sweep.dir) if multirun else {}

@@ -25,7 +25,9 @@ from ppps_bench.kinematics import Mechanism, TrajectorySpec, WorkspaceError, Wor
 from ppps_bench.models import Oracle
 from ppps_bench.models.guard import Guard
 from ppps_bench.pipeline.validation import cross_validate, validation_metric_names
+from ppps_bench.seeding import rng_for
 from ppps_bench.simulation import Cell, CellSpec, Dataset, DatasetSpec, build_dataset
+from ppps_bench.simulation.noise_floor import noise_floor
 from ppps_bench.simulation.scoring import Score, evaluate_compensation, metric_names
 
 #: the config nodes built into objects, in build order, with the class each must produce
@@ -136,6 +138,10 @@ def guarded(model: Any, guard: Any) -> Any:
     mode = str(guard.get("mode", "off"))
     if mode == "off":
         return model
+    if isinstance(model, Guard):
+        raise ConfigError(
+            "guard", f"guard={mode}: the model config already guards its model (guard=off)"
+        )
     try:
         check_params(
             "Guard", Guard._parameter_constraints, {"mode": mode, "margin": guard.get("margin")}
@@ -147,7 +153,13 @@ def guarded(model: Any, guard: Any) -> Any:
 
 def logged_metric_names(validation: bool) -> list[str]:
     """Every metric a run logs (DESIGN.md §6); ``validation`` adds the cross-validated ones."""
-    names = [*metric_names(), "guard/fraction_clipped", "guard/fraction_outside_box"]
+    names = [
+        *metric_names(),
+        "guard/fraction_clipped",
+        "guard/fraction_outside_box",
+        "floor/mean_position_error_mm",
+        "floor/mean_attitude_error_deg",
+    ]
     return [*names, *validation_metric_names()] if validation else names
 
 
@@ -232,10 +244,29 @@ def run(
         clipped, outside = model.flags(trajectory)
         score.metrics["guard/fraction_clipped"] = float(clipped.mean())
         score.metrics["guard/fraction_outside_box"] = float(outside.mean())
+    score.metrics |= floor_metrics(cell, dataset, trajectory, seed)
     folds = int(OmegaConf.select(cfg, "validation.folds", default=0))
     if folds:
         score.metrics |= cross_validate(model, dataset.X_train, dataset.Y_train, folds, seed, mech)
     return Result(cell, dataset, trajectory, model, score, fit_seconds)
+
+
+#: Monte Carlo draws of the noise floor per run (standard error ~1 % of the floor)
+FLOOR_DRAWS = 400
+
+
+def floor_metrics(
+    cell: Cell, dataset: Dataset, trajectory: np.ndarray, seed: int
+) -> dict[str, float]:
+    """``floor/*``: what an ideal estimator of the structural errors would leave on the
+    trajectory, given the tracker noise and the training poses (0 without a tracker)."""
+    if cell.tracker is None:
+        return {"floor/mean_position_error_mm": 0.0, "floor/mean_attitude_error_deg": 0.0}
+    floor = noise_floor(cell, dataset.X_train, trajectory, rng_for(seed, "floor"), FLOOR_DRAWS)
+    return {
+        "floor/mean_position_error_mm": floor.mean_position_error_mm,
+        "floor/mean_attitude_error_deg": floor.mean_attitude_error_deg,
+    }
 
 
 def run_config(cfg: DictConfig, reporter: AbstractContextManager[Any] | None = None) -> Result:

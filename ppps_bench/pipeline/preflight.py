@@ -9,8 +9,10 @@ code 2, so nothing looks like it started.
 
 from __future__ import annotations
 
+import os
 import socket
 import sys
+import tempfile
 import urllib.error
 import urllib.request
 from collections.abc import Iterator
@@ -40,14 +42,18 @@ def refuse(exc: ConfigError) -> NoReturn:
 
 # ---------------------------------------------------------------- one job
 def _writable(key: str, folder: str) -> None:
-    path = Path(folder)
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".ppps_write_probe"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ConfigError(key, f"{key}={folder} is not a writable folder: {exc.strerror}") from None
+    """``folder`` exists as a writable folder, or could be created (nothing is created)."""
+    path = Path(folder).expanduser().absolute()
+    existing = next(p for p in (path, *path.parents) if p.exists())
+    if not existing.is_dir():
+        raise ConfigError(key, f"{key}={folder} is not a writable folder: {existing} is a file")
+    try:  # a real probe: permission bits say little to root or on special file systems
+        fd, probe = tempfile.mkstemp(dir=existing, prefix=".ppps-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError:
+        what = "is not writable" if existing == path else f"cannot be created in {existing}"
+        raise ConfigError(key, f"{key}={folder} is not a writable folder: it {what}") from None
 
 
 def _reachable(key: str, host: str, port: int) -> None:
@@ -129,23 +135,17 @@ def _without_credentials(url: str) -> str:
     return url
 
 
-def check_run(cfg: DictConfig, output_key: str = "hydra.run.dir") -> Any:
+def check_run(cfg: DictConfig) -> Any:
     """Everything one job needs; returns its built components."""
     components = build_components(cfg)
     for key in ("log_dir", "cache_dir"):
         value = OmegaConf.select(cfg, f"paths.{key}")
         if value:
             _writable(f"paths.{key}", str(value))
-    try:
-        check_tracking(cfg.tracking)
-    except ConfigError:
-        raise
-    from hydra.core.hydra_config import HydraConfig
-
-    if HydraConfig.initialized():
-        hc = HydraConfig.get()
-        folder = hc.run.dir if output_key == "hydra.run.dir" else hc.sweep.dir
-        _writable(output_key, str(folder))
+    check_tracking(cfg.tracking)
+    run_dir = OmegaConf.select(cfg, "hydra.run.dir")
+    if run_dir:
+        _writable("hydra.run.dir", str(run_dir))
     return components
 
 

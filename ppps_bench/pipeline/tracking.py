@@ -350,10 +350,11 @@ def job_rows(sweep_dir: str | Path) -> list[dict[str, Any]]:
     return rows
 
 
-class MlflowSweepCallback(Callback):
-    """Hydra callback of a multirun: checks every job before any starts, then keeps the parent
-    MLflow run(s) whose ids the jobs find in the sweep folder, and closes them with their true
-    state and a summary of their jobs.
+class PipelineCallback(Callback):
+    """Hydra callback: checks a run, or every job of a multirun, in the main process before any
+    work (:mod:`.preflight`); for a multirun it then keeps the parent MLflow run(s) whose ids
+    the jobs find in the sweep folder, and closes them with their true state and a summary of
+    their jobs.
 
     One parent per multirun, or one per value of ``tracking.parent_per`` (e.g. ``cell.name``:
     the benchmark has one parent per cell preset). Each worker process of a shared Optuna study
@@ -361,22 +362,22 @@ class MlflowSweepCallback(Callback):
     name, shared with their children), ``sweep_kind`` and ``experiment``.
     """
 
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        from ppps_bench.pipeline.preflight import check_run
+
+        tracking = OmegaConf.to_container(config.tracking, resolve=True)
+        assert isinstance(tracking, dict)
+        configure_environment(bool(tracking.get("telemetry", False)))
+        _checked(check_run, config)
+
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        from ppps_bench.pipeline.experiment import ConfigError
-        from ppps_bench.pipeline.preflight import check_multirun, refuse
+        from ppps_bench.pipeline.preflight import check_multirun
 
         self._trackers: dict[str, RunTracker] = {}
         tracking = OmegaConf.to_container(config.tracking, resolve=True)
         assert isinstance(tracking, dict)
         configure_environment(bool(tracking.get("telemetry", False)))
-        try:
-            jobs = check_multirun(config)
-        except ConfigError as exc:
-            refuse(exc)
-        except Exception:  # Hydra would only warn about it and run the sweep anyway
-            traceback.print_exc()
-            print("ppps-bench: the sweep could not be checked; nothing was run", file=sys.stderr)
-            sys.exit(1)
+        jobs = _checked(check_multirun, config)
         sweep_dir = Path(config.hydra.sweep.dir)
         sweep_dir.mkdir(parents=True, exist_ok=True)
         self._kind = sweep_kind(config)
@@ -496,6 +497,33 @@ class MlflowSweepCallback(Callback):
         if self._kind != "optuna" and len(rows) < self._expected:
             table.caption = f"{self._expected - len(rows)} job(s) did not finish"
         console().print(table)
+
+
+def _checked(check: Any, config: DictConfig) -> Any:
+    """``check(config)``, ending the command on a bad value (exit 2) or a failed check (1):
+    Hydra would only warn about an exception raised in a callback and go on."""
+    import warnings
+
+    from ppps_bench.pipeline.experiment import ConfigError
+    from ppps_bench.pipeline.preflight import refuse
+    from ppps_bench.pipeline.terminal import one_line_warnings
+
+    one_line_warnings()
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = check(config)
+        for w in {(w.category, str(w.message)): w for w in caught}.values():  # once each
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+        return result
+    except ConfigError as exc:  # the one line says it all; the warnings of the check would not
+        refuse(exc)
+    except Exception:
+        traceback.print_exc()
+        print(
+            "ppps-bench: the configuration could not be checked; nothing was run", file=sys.stderr
+        )
+        sys.exit(1)
 
 
 def searched_keys(config: DictConfig) -> list[str]:

@@ -1,8 +1,9 @@
-"""Building blocks of ``python -m ppps_bench.report``: loading runs, tables, figures, Markdown.
+"""Building blocks of ``python -m ppps_bench.report``: choosing runs, statistics, tables, figures.
 
-* :mod:`.runs` reads FINISHED multirun children and their artifacts from an MLflow store;
-* :mod:`.tables` summarizes logged metrics (median [IQR] over seeds, Wilcoxon tests, Table 2);
-* :mod:`.plots` draws the report's figures (paper Figs. 4, 5, 12, 14; 11 and 13 come from
-  :mod:`ppps_bench.figures`);
-* :mod:`.markdown` formats tables and text for ``index.md``.
+* :mod:`.cli` parses the options, picks the sweeps and writes ``<out>/<name>/index.md``;
+* :mod:`.runs` reads the children of one sweep per cell preset and their artifacts;
+* :mod:`.statistics` summarizes and tests logged metrics over seeds (Friedman, Nemenyi,
+  Wilcoxon with Holm's correction);
+* :mod:`.tables` and :mod:`.figures` hold every table and figure, :mod:`.markdown` the Markdown;
+* :mod:`.paper_reproduction` and :mod:`.benchmark` are the two reports' sections.
 """

@@ -1,8 +1,8 @@
-"""``python -m ppps_bench.report``: build a report from tracked runs (see :mod:`.paper_reproduction`)."""
+"""``python -m ppps_bench.report``: build a report from tracked runs (see :mod:`.cli`)."""
 
 import sys
 
-from ppps_bench.report.paper_reproduction import main
+from ppps_bench.report.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

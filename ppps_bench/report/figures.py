@@ -1,4 +1,5 @@
-"""Every figure of ppps-bench: a run's own (Figs. 11, 13) and the reports' (Figs. 4, 5, 12, 14).
+"""Every figure of ppps-bench: a run's own (Figs. 11, 13), the paper report's (Figs. 4, 5, 12,
+14) and the benchmark's (critical-difference diagram, learning curves).
 
 Agg backend, PNG at ~110 dpi, units on every axis."""
 
@@ -8,6 +9,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -199,4 +201,93 @@ def error_bars_figure(stats: Mapping[str, Mapping[str, np.ndarray]], path: str |
     fig.legend(handles, labels, loc="lower center", ncol=min(n, 5), fontsize=10)
     fig.suptitle("Pose error on the verification trajectory: before and after compensation")
     fig.tight_layout(rect=(0, 0.06, 1, 1))
+    return _save(fig, path)
+
+
+def critical_difference_figure(
+    ranks: pd.Series, pvalues: pd.DataFrame, cd: float, title: str, path: str | Path
+) -> Path:
+    """Critical-difference diagram (Demšar 2006): average ranks on the axis (1 = best), models
+    joined by a bar where the Nemenyi test finds no significant difference, the CD drawn above.
+    Drawn by ``scikit_posthocs.critical_difference_diagram``."""
+    import scikit_posthocs
+
+    fig, ax = plt.subplots(figsize=(8, 1.6 + 0.32 * len(ranks)))
+    scikit_posthocs.critical_difference_diagram(
+        ranks.to_dict(),
+        pvalues,
+        ax=ax,
+        label_fmt_left="{label} ({rank:.2f})",
+        label_fmt_right="({rank:.2f}) {label}",
+        label_props={"fontsize": 9},
+    )
+    # the CD bar above the tick labels (the library's own overlaps them)
+    start = float(ranks.min())
+    bottom, _ = ax.get_ylim()
+    ax.set_ylim(bottom, 2.6)
+    ax.plot([start, start + cd], [1.9, 1.9], color="k", lw=2)
+    ax.plot([start, start], [1.75, 2.05], color="k", lw=1)
+    ax.plot([start + cd, start + cd], [1.75, 2.05], color="k", lw=1)
+    ax.text(start + cd / 2, 2.15, f"CD = {cd:.3g}", ha="center", va="bottom", fontsize=9)
+    ax.set_xlim(min(ax.get_xlim()[0], start), max(ax.get_xlim()[1], start + cd))
+    ax.set_title(title, fontsize=10, y=1.0, pad=4)
+    return _save(fig, path)
+
+
+def learning_curve_figure(
+    panels: Mapping[str, Mapping[str, pd.DataFrame]],
+    floors: Mapping[str, pd.Series],
+    thresholds: Sequence[float],
+    path: str | Path,
+) -> Path:
+    """Median mean position error after compensation against training poses, log–log, one
+    panel per cell preset, one line per model with its IQR band, the noise floor dashed and the
+    thresholds dotted.
+
+    ``panels[cell][model]`` has index ``n_train`` and columns ``median``, ``q1``, ``q3``;
+    ``floors[cell]`` is the median floor per ``n_train`` (empty where none was logged).
+    """
+    cells = list(panels)
+    fig, axes = plt.subplots(1, len(cells), figsize=(6.2 * len(cells), 4.8), squeeze=False)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, cell in zip(axes[0], cells, strict=True):
+        for m, (label, curve) in enumerate(panels[cell].items()):
+            color = colors[m % len(colors)]
+            n = curve.index.to_numpy(dtype=float)
+            ax.plot(
+                n,
+                curve["median"],
+                marker="o",
+                ms=3,
+                lw=1.3,
+                color=color,
+                ls=LINESTYLES[(m // len(colors)) % len(LINESTYLES)],
+                label=label,
+            )
+            ax.fill_between(n, curve["q1"], curve["q3"], color=color, alpha=0.15, lw=0)
+        floor = floors.get(cell)
+        if floor is not None and len(floor):
+            ax.plot(floor.index, floor.to_numpy(), "k--", lw=1.6, label="noise floor")
+        for t in thresholds:
+            ax.axhline(t, color="0.5", ls=":", lw=1.0)
+            ax.annotate(f"{t:g} mm", (1.0, t), xycoords=("axes fraction", "data"), fontsize=8,
+                        ha="right", va="bottom", color="0.4")  # fmt: skip
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        grid = sorted({n for curve in panels[cell].values() for n in curve.index})
+        ax.set_xticks(grid, [str(n) for n in grid])
+        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+        ax.set_xlabel("training poses (dataset.n_train)")
+        ax.set_ylabel("mean position error after [mm]")
+        ax.set_title(f"cell `{cell}`")
+        ax.grid(True, which="both", alpha=0.3)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    for ax in axes[0, 1:]:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=9)
+    fig.suptitle("Learning curves: median and IQR over seeds")
+    fig.tight_layout(rect=(0, 0.04 + 0.045 * ((len(labels) - 1) // 6 + 1), 1, 1))
     return _save(fig, path)

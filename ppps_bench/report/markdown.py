@@ -1,8 +1,13 @@
-"""Markdown snippets for ``index.md``: pipe tables, figures with captions, key-value lists."""
+"""Markdown snippets for ``index.md``: pipe tables, figures with captions, key-value lists, and
+the provenance phrases (seeds, sweeps, commits) every report section uses."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ppps_bench.report.runs import RunRecord, Sweep
 
 
 def _cell(text: object) -> str:
@@ -27,3 +32,37 @@ def figure(filename: str, title: str, caption: str) -> str:
 def bullets(items: Mapping[str, object]) -> str:
     """``- **key**: value`` lines."""
     return "\n".join(f"- **{key}**: {value}" for key, value in items.items())
+
+
+def seed_text(seeds: Sequence[int]) -> str:
+    """``0–9 (10 seeds)`` for a contiguous range, else the list."""
+    seeds = sorted(seeds)
+    if seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2:
+        return f"{seeds[0]}–{seeds[-1]} ({len(seeds)} seeds)"
+    return f"{', '.join(map(str, seeds))} ({len(seeds)} seed{'s' * (len(seeds) != 1)})"
+
+
+def sweep_text(sweeps: Sequence[Sweep]) -> str:
+    """``id`` (kind, parent names, state) of each sweep."""
+    parts = []
+    for s in sweeps:
+        states = sorted({p.status for p in s.parents})
+        parts.append(
+            f"`{s.sweep_id}` ({s.kind}; parent run {', '.join(f'`{p.name}`' for p in s.parents)}"
+            f" ended {'/'.join(states)}; {s.n_finished} of {s.n_children} children FINISHED)"
+        )
+    return "; ".join(parts)
+
+
+def git_text(runs: Sequence[RunRecord]) -> str:
+    """The code commits of the runs and whether their checkouts were dirty."""
+    commits = sorted(
+        {
+            (
+                r.tags.get("mlflow.source.git.commit", r.tags.get("git_commit", "?")),
+                r.tags.get("git_dirty", "?"),
+            )
+            for r in runs
+        }
+    )
+    return ", ".join(f"`{c[:10]}` (dirty: {d})" for c, d in commits)

@@ -1,33 +1,29 @@
-"""``python -m ppps_bench.report``: the paper-reproduction report, built from tracked runs.
+"""The paper-reproduction report (``python -m ppps_bench.report --kind paper``).
 
-Reads the FINISHED multirun children of one experiment (tag ``experiment``, default
-``paper_comparison``) for each error preset from an MLflow store and writes
-``<out>/<name>/index.md`` with PNG figures: Table 2, Figs. 4-5 (computed here, since no run
-logs them), then per preset Figs. 11-14 and the headline table (statistics of what the runs
-logged; nothing is refitted or rescored). A missing store, experiment or preset is an error
-that names the command producing it (exit code 1)::
-
-    python -m ppps_bench.report --cells paper tracker --name paper_reproduction
+Built from the FINISHED children of one sweep per cell preset of an MLflow experiment (default
+``paper_comparison``; :mod:`.runs` picks the sweep, :mod:`.cli` the options): ``index.md`` with
+PNG figures. Table 2, the Eq. 20 workspace check and Figs. 4–5 are computed here from the
+nominal mechanism (no run logs them); per preset, Figs. 11–14, the headline table and the
+paired tests are statistics of what the runs logged (nothing is refitted or rescored).
 """
 
 from __future__ import annotations
 
-import argparse
-import os
-import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from ppps_bench import paper
 from ppps_bench.axes import DRIVES, POSE_AXES
-from ppps_bench.config import default_tracking_uri
 from ppps_bench.kinematics.mechanism import JOINT_AXES, Mechanism
 from ppps_bench.kinematics.sensitivity import sensitivity_poses, sensitivity_study
 from ppps_bench.kinematics.structural_errors import BLOCKS
+from ppps_bench.kinematics.trajectories import paper_eq20
 from ppps_bench.report import markdown as md
 from ppps_bench.report.figures import (
     EPS_FLOOR_MM,
@@ -41,43 +37,61 @@ from ppps_bench.report.figures import (
 )
 from ppps_bench.report.runs import (
     METAHEURISTIC_MODELS,
-    REFERENCE_MODEL,
+    RANK_METRIC,
+    REFERENCE_CONFIG,
     Artifacts,
-    ReportError,
     RunRecord,
+    Selection,
+    Sweep,
+    find_class,
     find_group,
     group_by_model,
-    latest_per_seed,
-    load_runs,
-    open_store,
 )
+from ppps_bench.report.statistics import median_iqr, metric_values, smallest_p
 from ppps_bench.report.tables import (
     AXIS_SYMBOLS,
+    PAPER_METRIC_NOTE,
+    TABLE2_STATED_MM,
     TABLE2_TOLERANCE_MM,
+    Fig12Ours,
+    distinct_values,
     eps_table,
-    fmt,
+    fig12_claims_table,
     headline_table,
-    median_iqr,
-    metric_values,
     paper_agreement_statement,
     pose_text,
     ranking_statement,
-    smallest_p,
     table2_entries,
     wilcoxon_table,
 )
 
-MAX_REPORT_BYTES = 5 * 1024 * 1024
 NO_COMPENSATION = "NoCompensation"
+
+# ---------------------------------------------------------------- paper numbers (to move)
+# TODO(lead): these Fig. 12 numbers belong in ppps_bench/paper.py (one home for paper numbers);
+# they live here until then. Transcribed from §6.2 of the paper.
+#: the sentence of §6.2 that states them
+PAPER_FIG12_QUOTE = (
+    "The prediction error of the original RBF model is within 20%, with the largest overall "
+    "fluctuation range; the prediction error of the PSO-RBF model is within 12%, with a smaller "
+    "overall fluctuation range; and the prediction error of the WOA-RBF model is mostly "
+    "controlled within 10%, with the deviation value maintained below 0.02 mm for the output "
+    "values Δdx1 and Δdy2."
+)
+#: claimed relative prediction deviation per model config, percent
+PAPER_FIG12_RELATIVE_PCT = {"rbf": 20.0, "pso_rbf": 12.0, "woa_rbf": 10.0}
+#: claimed bound on ε for WOA-RBF on the drives below, mm
+PAPER_FIG12_EPS_MM = 0.02
+PAPER_FIG12_EPS_DRIVES = ("dx1", "dy2")
 
 
 @dataclass(frozen=True)
 class Preset:
-    """The runs of one error preset, newest per (model, seed), grouped by model."""
+    """The runs of one cell preset, grouped by model (leaderboard order), and their sweeps."""
 
     name: str
     groups: dict[str, list[RunRecord]]
-    dropped: int
+    sweeps: tuple[Sweep, ...]
 
     @property
     def runs(self) -> list[RunRecord]:
@@ -86,48 +100,75 @@ class Preset:
     @property
     def reference(self) -> str | None:
         """Label of the WOA-RBF group, the reference of the paired tests."""
-        return find_group(self.groups, REFERENCE_MODEL)
+        return find_group(self.groups, REFERENCE_CONFIG)
 
     def has_none(self) -> bool:
         """Whether a "no compensation" group is present."""
-        return find_group(self.groups, NO_COMPENSATION) is not None
+        return find_class(self.groups, NO_COMPENSATION) is not None
 
     def compensating(self) -> dict[str, list[RunRecord]]:
         """Groups except "no compensation" (whose after equals its before)."""
         return {k: v for k, v in self.groups.items() if v[0].model != NO_COMPENSATION}
 
 
-# ---------------------------------------------------------------- loading
-def load_presets(
-    client: object, uri: str, experiment_name: str, run_experiment: str, cells: Sequence[str]
-) -> list[Preset]:
-    """One :class:`Preset` per name; every missing preset is reported in one error."""
-    presets, problems = [], []
-    for name in cells:
-        try:
-            runs = load_runs(client, experiment_name, run_experiment, name, uri)
-        except ReportError as exc:
-            problems.append(str(exc))
-            continue
-        kept, dropped = latest_per_seed(runs)
-        presets.append(Preset(name, group_by_model(kept), dropped))
-    if problems:
-        raise ReportError("\n".join(problems))
-    return presets
+def presets(selection: Selection) -> list[Preset]:
+    """One :class:`Preset` per cell of the selection."""
+    return [
+        Preset(cell, group_by_model(selection.of_cell(cell)), tuple(selection.sweeps_of(cell)))
+        for cell in selection.cells
+    ]
 
 
-def distinct(runs: Sequence[RunRecord], key: str) -> str:
-    """The distinct values of param ``key`` over ``runs`` (``?`` if none logged it)."""
-    values = sorted({run.params.get(key, "?") for run in runs})
-    return ", ".join(values)
+# ---------------------------------------------------------------- Eq. 20
+def eq20_limits(mech: Mechanism, n: int = 600) -> dict[str, Any]:
+    """Eq. 20 sampled at ``n`` instants against Table 1's limits: poses outside, and per joint
+    axis the poses whose travel is exceeded, the peak |reading| and the limit."""
+    poses = paper_eq20(n=n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the warning is what is counted here
+        inside = mech.check_limits(poses, mode="warn")
+    readings = np.abs(mech.joint_readings(poses, limits="off").reshape(n, 4, 3))
+    travel = mech.limits.travel
+    axes = {
+        axis: (
+            int((readings[:, :, k] > travel[k]).any(axis=1).sum()),
+            float(readings[:, :, k].max()),
+            float(travel[k]),
+        )
+        for k, axis in enumerate(JOINT_AXES)
+    }
+    tilt = float(mech.tilt_deg(poses).max())
+    return {
+        "n": n,
+        "outside": int((~inside).sum()),
+        "axes": axes,
+        "tilt": tilt,
+        "tilt_limit": float(mech.limits.ball_hinge_deg),
+    }
 
 
-def seed_text(seeds: Sequence[int]) -> str:
-    """``0–9 (10 seeds)`` for a contiguous range, else the list."""
-    seeds = sorted(seeds)
-    if seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2:
-        return f"{seeds[0]}–{seeds[-1]} ({len(seeds)} seeds)"
-    return f"{', '.join(map(str, seeds))} ({len(seeds)} seed{'s' * (len(seeds) != 1)})"
+def eq20_section(trajectories: str) -> str:
+    """How many Eq. 20 poses leave Table 1's workspace, on which axes, and what the runs used."""
+    found = eq20_limits(Mechanism.paper())
+    over = [(a, v) for a, v in found["axes"].items() if v[0]]
+    within = [a for a, v in found["axes"].items() if not v[0]]
+    details = "; ".join(
+        f"{a}: {count} poses, peak |reading| {peak:.1f} mm for a travel of ±{limit:g} mm"
+        for a, (count, peak, limit) in over
+    )
+    text = [
+        "## Eq. 20: the verification trajectory leaves the workspace",
+        f"Sampled at {found['n']} instants as printed, the paper's verification trajectory "
+        f"(Eq. 20) has {found['outside']} of {found['n']} poses outside Table 1's limits "
+        f"(`Mechanism.check_limits`): the joint travel is exceeded in "
+        + (f"{' and '.join(a for a, _ in over)} ({details})" if over else "no axis")
+        + (f"; the {', '.join(within)} travel holds" if within else "")
+        + f"; the largest ball-hinge tilt is {found['tilt']:.2f}° of ±{found['tilt_limit']:g}°. "
+        "The paper does not mention this. The runs below used the trajectory "
+        f"{trajectories} (`paper_eq20`: as printed, run with a warning; `paper_eq20_feasible`: its "
+        "translation scaled into the travel).",
+    ]
+    return "\n\n".join(text)
 
 
 # ---------------------------------------------------------------- kinematics sections
@@ -150,8 +191,9 @@ def table2_section() -> str:
     text = [
         "## Table 2: inverse kinematics",
         f"Drive variations Δd = d − d0 from our inverse kinematics (Eq. 6). {total - n_bad} of "
-        f"{total} entries agree with the paper's printed values to ±{TABLE2_TOLERANCE_MM} mm "
-        f"(shown once); the {n_bad} in bold (**ours** ≠ paper) do not. "
+        f"{total} entries agree with the paper to ±{TABLE2_STATED_MM:g} mm (the printed values "
+        f"have 2 decimals; the check allows {TABLE2_TOLERANCE_MM:g} mm for their rounding; "
+        f"agreeing entries are shown once); the {n_bad} in bold (**ours** ≠ paper) do not. "
         "Reasons (DESIGN.md §2):",
         md.table(header, rows),
         "\n".join(f"{i}. {note}" for i, note in enumerate(notes, 1)),
@@ -258,46 +300,41 @@ def sensitivity_section(out: Path) -> str:
 
 # ---------------------------------------------------------------- per-preset sections
 def provenance(preset: Preset) -> str:
-    """Preset, runs, seeds, dataset, trajectory, optimizer settings and git commits."""
+    """Preset, sweep, runs, seeds, dataset, trajectory, optimizer settings and git commits."""
     runs = preset.runs
     seeds = {label: [r.seed for r in g] for label, g in preset.groups.items()}
     same = len({tuple(s) for s in seeds.values()}) == 1
     seed_line = (
-        seed_text(next(iter(seeds.values())))
+        md.seed_text(next(iter(seeds.values())))
         if same
-        else "; ".join(f"{k}: {seed_text(v)}" for k, v in seeds.items())
+        else "; ".join(f"{k}: {md.seed_text(v)}" for k, v in seeds.items())
     )
-    n, n_train = distinct(runs, "dataset.n"), distinct(runs, "dataset.n_train")
+    n, n_train = distinct_values(runs, "dataset.n"), distinct_values(runs, "dataset.n_train")
     try:
         n_test = str(int(n) - int(n_train))
     except ValueError:
         n_test = "?"
     meta = [r for r in runs if r.model in METAHEURISTIC_MODELS]
-    commits = sorted({(r.tags.get("git_commit", "?"), r.tags.get("git_dirty", "?")) for r in runs})
     items = {
         "cell preset": f"`{preset.name}`",
-        "runs": f"{len(runs)} FINISHED multirun children"
-        + (
-            f" ({preset.dropped} older duplicates of a model/seed ignored)"
-            if preset.dropped
-            else ""
-        ),
+        "sweep": md.sweep_text(preset.sweeps),
+        "runs": f"{len(runs)} FINISHED children",
         "models": ", ".join(f"{k} (`{v[0].model_config}`)" for k, v in preset.groups.items()),
         "seeds": seed_line,
         "dataset": f"n = {n} poses, split {n_train} train / {n_test} test, input "
-        f"{distinct(runs, 'dataset.input')}, sampler {distinct(runs, 'dataset.sampler')} "
-        f"(paper: {paper.PAPER_DATASET['n_poses']}, {paper.PAPER_DATASET['n_train']} / "
-        f"{paper.PAPER_DATASET['n_test']})",
-        "verification trajectory": f"{distinct(runs, 'trajectory.kind')}, "
-        f"{distinct(runs, 'trajectory.n')} poses",
-        "git commit(s)": ", ".join(f"`{c[:10]}` (dirty: {d})" for c, d in commits),
+        f"{distinct_values(runs, 'dataset.input')}, sampler "
+        f"{distinct_values(runs, 'dataset.sampler')} (paper: {paper.PAPER_DATASET['n_poses']}, "
+        f"{paper.PAPER_DATASET['n_train']} / {paper.PAPER_DATASET['n_test']})",
+        "verification trajectory": f"{distinct_values(runs, 'trajectory.kind')}, "
+        f"{distinct_values(runs, 'trajectory.n')} poses",
+        "git commit(s)": md.git_text(runs),
     }
     if meta:
         items["PSO/WOA settings"] = (
-            f"population {distinct(meta, 'model.population_size')}, "
-            f"{distinct(meta, 'model.max_iter')} iterations, tol {distinct(meta, 'model.tol')}, "
-            f"{distinct(meta, 'model.n_centers')} centres, fitness "
-            f"{distinct(meta, 'model.fitness')} (paper: population "
+            f"population {distinct_values(meta, 'model.population_size')}, "
+            f"{distinct_values(meta, 'model.max_iter')} iterations, tol "
+            f"{distinct_values(meta, 'model.tol')}, {distinct_values(meta, 'model.n_centers')} "
+            f"centres, fitness {distinct_values(meta, 'model.fitness')} (paper: population "
             f"{paper.PAPER_OPTIMIZER['population_size']}, {paper.PAPER_OPTIMIZER['max_iter']} "
             f"iterations, tol {paper.PAPER_OPTIMIZER['tol']:g})"
         )
@@ -309,8 +346,10 @@ def results_section(preset: Preset) -> str:
     header, rows = headline_table(preset.groups)
     parts = [
         "### Headline numbers",
-        "Median [IQR] over seeds of the logged metrics on the verification trajectory; the "
-        "paper's values are for WOA-RBF (§6.2, abstract).",
+        "Median [IQR] over seeds of the logged metrics on the verification trajectory; models "
+        "in order of their median mean position error after compensation (`"
+        f"{RANK_METRIC}`, which ranks them); the paper's values are for WOA-RBF (§6.2, "
+        f"abstract). {PAPER_METRIC_NOTE}",
         md.table(header, rows),
     ]
     ref = preset.reference
@@ -323,9 +362,10 @@ def results_section(preset: Preset) -> str:
         paper_agreement_statement(preset.groups, ref),
         ranking_statement(preset.groups),
         f"Paired two-sided Wilcoxon signed-rank tests (scipy.stats.wilcoxon, paired by seed) "
-        f"of {ref} minus each other model; Δ = median paired difference (positive improvement "
-        "Δ and negative error Δ favour WOA-RBF). With n pairs the smallest possible p is "
-        f"2/2^n ({fmt(smallest_p(min_pairs), '.3g')} for the {min_pairs} pairs here).",
+        f"of {ref} minus each other model; Δ = median paired difference (negative error Δ and "
+        "positive improvement Δ favour WOA-RBF); p ≥ 0.05 means no significant difference, not "
+        "equality. With n pairs the smallest possible p is 2/2^n "
+        f"({smallest_p(min_pairs):.3g} for the {min_pairs} pairs here).",
         md.table(header, rows),
     ]
     return "\n\n".join(parts)
@@ -354,72 +394,142 @@ def convergence_section(preset: Preset, artifacts: Artifacts, out: Path) -> str:
     counts = ", ".join(f"{k}: {v.shape[0]} seeds" for k, v in curves.items())
     caption = (
         "Best fitness (MSE, Eq. 19, of the standardized drive errors; fitness set "
-        f"`{distinct(meta, 'model.fitness')}`) per iteration, median and IQR band over "
+        f"`{distinct_values(meta, 'model.fitness')}`) per iteration, median and IQR band over "
         f"seeds ({counts}), from the logged `fit/best_fitness` curves. Runs that stopped early "
         "at the tolerance are extended with their final value."
     )
     return md.figure(filename, title, caption)
 
 
+def prediction_deviations(
+    frames: Sequence[pd.DataFrame], reference: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """From ``test_predictions.csv`` frames: ε = |Δd_hat − Δd| (n, 6) and the relative
+    deviation ε / |Δd| (n, 6, NaN where Δd = 0), pooled over the frames, with Δd the columns
+    ``<reference>_<drive>`` (``exact``: noise-free drive error; ``true``: measured target)."""
+    pred = np.vstack([f[[f"pred_{d}" for d in DRIVES]].to_numpy() for f in frames])
+    ref = np.vstack([f[[f"{reference}_{d}" for d in DRIVES]].to_numpy() for f in frames])
+    eps = np.abs(pred - ref)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        relative = np.where(ref != 0, eps / np.abs(ref), np.nan)
+    return eps, relative
+
+
+def fig12_claims_section(
+    preset: Preset, eps: Mapping[str, np.ndarray], rel: Mapping[str, np.ndarray], reference: str
+) -> str:
+    """The paper's Fig. 12 claims (quoted) beside our deviations of the same models."""
+    rows = []
+    for config, claim in PAPER_FIG12_RELATIVE_PCT.items():
+        label = find_group(preset.groups, config)
+        if label is None:
+            continue
+        absolute = {d: eps[label][:, k] for k, d in enumerate(DRIVES)}
+        rows.append(Fig12Ours(label, claim, rel[label].ravel(), absolute))
+    quote = f"The paper (§6.2, on Fig. 12): “{PAPER_FIG12_QUOTE}”"
+    if not rows:
+        return quote + " None of these models is in these runs, so the claims are not checked."
+    header, body = fig12_claims_table(rows, PAPER_FIG12_EPS_MM, PAPER_FIG12_EPS_DRIVES)
+    against = "the noise-free drive error" if reference == "exact" else "the measured drive error"
+    return "\n\n".join(
+        [
+            quote,
+            "Ours, pooled over the test split, the six drives and the seeds: relative deviation "
+            f"= ε / |Δd| per prediction with Δd {against} (the paper does not define its "
+            "percentage; predictions with Δd = 0 are left out); the ε bound is the paper's claim "
+            "for WOA-RBF, shown for every model:",
+            md.table(header, body),
+        ]
+    )
+
+
 def prediction_section(preset: Preset, artifacts: Artifacts, out: Path) -> str:
-    """Fig. 12 (ε box plots from ``test_predictions.csv``) and the logged ε table."""
+    """Fig. 12 (ε box plots from ``test_predictions.csv``), the paper's claims beside ours, and
+    the logged ε table against the same reference."""
     title = "Fig. 12: drive-error prediction deviation ε"
-    eps = {}
-    reference = "true"
-    for label, runs in preset.groups.items():
-        frames = [artifacts.csv(r, "test_predictions.csv") for r in runs]
-        # the noise-free drive error where runs logged it, else the measured target
-        reference = "exact" if all("exact_dx1" in f for f in frames) else "true"
-        eps[label] = np.vstack(
-            [
-                np.abs(
-                    f[[f"pred_{d}" for d in DRIVES]].to_numpy()
-                    - f[[f"{reference}_{d}" for d in DRIVES]].to_numpy()
-                )
-                for f in frames
-            ]
-        )
+    frames = {
+        label: [artifacts.csv(r, "test_predictions.csv") for r in runs]
+        for label, runs in preset.groups.items()
+    }
+    # the noise-free drive error where every run logged it, else the measured target
+    exact = all("exact_dx1" in f for group in frames.values() for f in group)
+    reference = "exact" if exact else "true"
+    eps, rel = {}, {}
+    for label, group in frames.items():
+        eps[label], rel[label] = prediction_deviations(group, reference)
     filename = f"{preset.name}_fig12_prediction_deviation.png"
     eps_boxplot_figure(eps, out / filename)
     n_samples = ", ".join(f"{k}: {v.shape[0]}" for k, v in eps.items())
+    against = (
+        "the noise-free drive error at the test inputs (the measured targets also carry tracker "
+        "noise, which no model should learn)"
+        if reference == "exact"
+        else "the measured target (these runs did not log the noise-free drive error)"
+    )
     caption = (
-        "ε = |Δd_hat − Δd| per drive on the test split (`test_predictions.csv`), with Δd "
-        + (
-            "the noise-free drive error at the test inputs (the measured targets also carry "
-            "tracker noise, which no model should learn)"
-            if reference == "exact"
-            else "the measured target"
-        )
-        + ", pooled over "
-        f"seeds (samples: {n_samples}); boxes: quartiles, whiskers: 1.5 IQR, log scale "
-        f"(values below {EPS_FLOOR_MM:g} mm drawn at {EPS_FLOOR_MM:g})."
+        f"ε = |Δd_hat − Δd| per drive on the test split (`test_predictions.csv`), with Δd "
+        f"{against}, pooled over seeds (samples: {n_samples}); boxes: quartiles, whiskers: "
+        f"1.5 IQR, log scale (values below {EPS_FLOOR_MM:g} mm drawn at {EPS_FLOOR_MM:g})."
     )
     if preset.has_none():
         caption += " For no compensation, ε is the drive error itself: the scale to learn."
-    header, rows = eps_table(preset.groups)
+    exact = exact and all("prediction/eps_exact_mean_dx1" in r.metrics for r in preset.runs)
+    header, rows = eps_table(preset.groups, exact)
+    logged = (
+        "`prediction/eps_exact_mean_{k}` / `prediction/eps_exact_max_{k}`, ε against the "
+        "noise-free drive error like the figure"
+        if exact
+        else "`prediction/eps_mean_{k}` / `prediction/eps_max_{k}`, ε against the measured "
+        "targets (tracker noise included)"
+    )
     return "\n\n".join(
         [
             md.figure(filename, title, caption),
-            "Median over seeds of the logged `prediction/eps_mean_{k}` / `prediction/eps_max_{k}` "
-            "[mm]:",
+            fig12_claims_section(preset, eps, rel, reference),
+            f"Median over seeds of the logged {logged} [mm]:",
             md.table(header, rows),
         ]
     )
 
 
 def representative_seed(preset: Preset, groups: dict[str, list[RunRecord]]) -> int | None:
-    """The seed common to ``groups`` whose WOA-RBF (else first model) mean pose improvement
+    """The seed common to ``groups`` whose WOA-RBF (else first model) mean position error after
     is closest to that model's median (lowest such seed on ties)."""
     common = set.intersection(*({r.seed for r in g} for g in groups.values()))
     if not common:
         return None
     ref = groups[preset.reference] if preset.reference in groups else next(iter(groups.values()))
-    key = "improvement/mean_pose_pct"
-    median = median_iqr(metric_values(ref, key))[0]
+    median = median_iqr(metric_values(ref, RANK_METRIC))[0]
     candidates = [r for r in ref if r.seed in common]
     if not np.isfinite(median):
         return min(common)
-    return min(candidates, key=lambda r: (abs(r.metrics.get(key, np.inf) - median), r.seed)).seed
+    return min(
+        candidates, key=lambda r: (abs(r.metrics.get(RANK_METRIC, np.inf) - median), r.seed)
+    ).seed
+
+
+def rises_above(before: np.ndarray, after: np.ndarray) -> dict[str, int]:
+    """Per pose axis, the poses where |after| > |before| (the after curve above the before)."""
+    counts = (np.abs(np.asarray(after)) > np.abs(np.asarray(before))).sum(axis=0)
+    return {a: int(c) for a, c in zip(POSE_AXES, counts, strict=True)}
+
+
+def harm_sentence(before: np.ndarray, afters: Mapping[str, np.ndarray]) -> str:
+    """Names every model whose after curve rises above the before curve, with pose counts."""
+    n = len(before)
+    named = []
+    for label, after in afters.items():
+        counts = {a: c for a, c in rises_above(before, after).items() if c}
+        if counts:
+            where = ", ".join(f"{AXIS_SYMBOLS[a]}: {c}" for a, c in counts.items())
+            named.append(f"**{label}** ({where} of {n} poses)")
+    if not named:
+        return "No model's after curve rises above the before curve on any axis."
+    return (
+        "After compensation is worse than before (the curve rises above grey) for "
+        + "; ".join(named)
+        + "."
+    )
 
 
 def trajectory_section(preset: Preset, artifacts: Artifacts, out: Path) -> str:
@@ -443,16 +553,17 @@ def trajectory_section(preset: Preset, artifacts: Artifacts, out: Path) -> str:
     ref = preset.reference if preset.reference in groups else next(iter(groups))
     caption = (
         f"|Reached − target| per axis (x, y, z in mm; α, β, γ in degrees, log scale) along the "
-        f"{len(before)} trajectory poses for seed {seed}, the seed whose {ref} mean pose "
-        "improvement is closest to its median over seeds; grey: before compensation. "
+        f"{len(before)} trajectory poses for seed {seed}, the seed whose {ref} mean position "
+        "error after is closest to its median over seeds; grey: before compensation. "
         + (
-            "The before curve is the same for every model of this seed."
+            "The before curve is the same for every model of this seed. "
             if same
-            else "Warning: the before curves of the models differ for this seed."
+            else "Warning: the before curves of the models differ for this seed. "
         )
+        + harm_sentence(before, afters)
         + (
             " No compensation is left out (its after is its before)."
-            if groups is not preset.groups
+            if preset.has_none() and len(groups) < len(preset.groups)
             else ""
         )
     )
@@ -486,7 +597,7 @@ def error_bars_section(preset: Preset, out: Path) -> str:
 
 
 def preset_section(preset: Preset, artifacts: Artifacts, out: Path) -> str:
-    """Everything for one error preset."""
+    """Everything for one cell preset."""
     parts = [
         f"## Cell preset `{preset.name}`",
         provenance(preset),
@@ -501,101 +612,34 @@ def preset_section(preset: Preset, artifacts: Artifacts, out: Path) -> str:
 
 
 # ---------------------------------------------------------------- the report
-def portable_uri(uri: str) -> str:
-    """A SQLite URI under the project root, written relative to it (no machine paths)."""
-    root = os.getcwd().rstrip("/") + "/"
-    prefix = "sqlite:///"
-    if uri.startswith(prefix) and uri[len(prefix) :].startswith(root):
-        return prefix + uri[len(prefix) + len(root) :]
-    return uri
-
-
-def header_section(args: argparse.Namespace, presets: Sequence[Preset]) -> str:
-    """Title, sources and what is computed here versus read from the runs."""
-    uri = portable_uri(args.tracking_uri)
-    command = (
-        f"python -m ppps_bench.report --tracking-uri {uri} "
-        f"--experiment-name {args.experiment_name} --run-experiment {args.run_experiment} "
-        f"--cells {' '.join(args.cells)} --name {args.name}"
-    )
+def header_section(selection: Selection, uri: str, command: str) -> str:
+    """Title, sources, what is computed here versus read from the runs, how to regenerate."""
     return "\n\n".join(
         [
             "# Reproduction of Shen et al. 2024: WOA-RBF pose-error compensation of a 4-PPPS "
             "parallel mechanism",
-            f"Runs: MLflow experiment `{args.experiment_name}` in `{uri}`, tag "
-            f"`experiment={args.run_experiment}`, FINISHED multirun children only; error presets "
-            + ", ".join(f"`{p.name}`" for p in presets)
-            + ". Table 2 and Figs. 4–5 are computed here from the nominal mechanism (no run "
-            "logs them); every other number and figure is a statistic of what the runs logged.",
+            f"Runs: MLflow experiment `{selection.experiment}` in `{uri}`, FINISHED children of "
+            f"sweep(s) {', '.join(f'`{s}`' for s in selection.sweep_ids)} only; cell presets "
+            + ", ".join(f"`{c}`" for c in selection.cells)
+            + ". Table 2, the Eq. 20 workspace check and Figs. 4–5 are computed here from the "
+            "nominal mechanism (no run logs them); every other number and figure is a "
+            "statistic of what the runs logged.",
             "Regenerate the runs and this report: `experiments/reproduce_paper.sh`; the report "
-            f"alone: `{command}` (paths relative to the project root).",
+            f"alone, from these same sweeps: `{command}` (paths relative to the project root).",
         ]
     )
 
 
-def prepare_output(directory: Path) -> None:
-    """Create ``directory`` and remove a previous report's ``index.md`` and PNGs from it."""
-    directory.mkdir(parents=True, exist_ok=True)
-    for old in [*directory.glob("*.png"), directory / "index.md"]:
-        old.unlink(missing_ok=True)
-
-
-def build_report(args: argparse.Namespace) -> Path:
-    """Write ``<out>/<name>/index.md`` and its figures; returns the index path."""
-    client = open_store(args.tracking_uri)
-    presets = load_presets(
-        client, args.tracking_uri, args.experiment_name, args.run_experiment, args.cells
-    )
-    out = Path(args.out) / args.name
-    prepare_output(out)
-    sections = [header_section(args, presets), table2_section(), sensitivity_section(out)]
+def build_report(client: Any, selection: Selection, out: Path, uri: str, command: str) -> list[str]:
+    """The sections of ``index.md``; figures are written into ``out``."""
+    found = presets(selection)
+    trajectories = distinct_values(list(selection.runs), "trajectory.kind")
+    sections = [
+        header_section(selection, uri, command),
+        table2_section(),
+        eq20_section(", ".join(f"`{t}`" for t in trajectories.split(", "))),
+        sensitivity_section(out),
+    ]
     with Artifacts(client) as artifacts:
-        sections += [preset_section(p, artifacts, out) for p in presets]
-    index = out / "index.md"
-    index.write_text("\n\n".join(sections) + "\n", encoding="utf-8")
-    size = sum(f.stat().st_size for f in out.iterdir() if f.is_file())
-    if size > MAX_REPORT_BYTES:
-        print(f"warning: report is {size / 1e6:.1f} MB (limit 5 MB)", file=sys.stderr)
-    return index
-
-
-def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
-    """The command-line options (see the module docstring)."""
-    parser = argparse.ArgumentParser(
-        prog="python -m ppps_bench.report",
-        description="Build the paper-reproduction report from tracked MLflow runs.",
-    )
-    parser.add_argument(
-        "--tracking-uri",
-        default=None,
-        help="MLflow store (default: the CLI's, tracking.uri of the composed config)",
-    )
-    parser.add_argument("--experiment-name", default="ppps-bench", help="MLflow experiment")
-    parser.add_argument(
-        "--run-experiment", default="paper_comparison", help="`experiment` tag of the runs"
-    )
-    parser.add_argument(
-        "--cells", nargs="+", default=["paper", "tracker"], help="cell presets, one section each"
-    )
-    parser.add_argument("--name", default="paper_reproduction", help="report folder name")
-    parser.add_argument("--out", default="reports", help="parent folder of the report")
-    args = parser.parse_args(argv)
-    if args.tracking_uri is None:
-        args.tracking_uri = default_tracking_uri()
-    return args
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Build the report; print where it is, or why not (exit code 1)."""
-    args = parse_args(argv)
-    try:
-        index = build_report(args)
-    except ReportError as exc:
-        print(f"ppps-bench report: {exc}", file=sys.stderr)
-        return 1
-    print(f"report written to {index}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+        sections += [preset_section(p, artifacts, out) for p in found]
+    return sections

@@ -1,15 +1,19 @@
-"""Read the runs a report is made from: FINISHED multirun children of one experiment and preset.
+"""Read the runs a report is made from, and pick the one sweep per cell preset they come from.
 
-Runs are selected by MLflow experiment name and by the tags that :mod:`ppps_bench.cli` sets
-(``experiment`` = ``cfg.name``, ``cell`` = the cell preset). Only children of a multirun (runs with
-``mlflow.parentRunId``) that ended ``FINISHED`` count. Nothing is recomputed: metrics come from
-the run, per-pose arrays from its CSV artifacts, curves from the metric history.
+A *sweep* is one multirun invocation (tag ``sweep_id``, the sweep folder's name, shared by its
+parent runs and its children; DESIGN.md, ``ppps_bench.pipeline.tracking``). A report uses the
+FINISHED children of the sweeps it is given (``--sweep`` / ``--parent-run-id``); without them,
+each cell preset must have exactly one candidate sweep, else :class:`SweepAmbiguity` lists the
+candidates. Runs are never deduplicated silently: two runs of the same model, cell and seed
+(e.g. Optuna trials, or two sweeps named together) are an error. Nothing is recomputed: metrics
+come from the run, per-pose arrays from its CSV artifacts, curves from the metric history.
 """
 
 from __future__ import annotations
 
 import tempfile
-from collections.abc import Iterable, Sequence
+import time
+from collections.abc import Callable, Hashable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,55 +22,130 @@ from urllib.parse import unquote, urlparse
 import numpy as np
 import pandas as pd
 
-#: readable model names (``model`` tag = class name); unknown classes keep their class name
-MODEL_LABELS = {
-    "RBFNetwork": "RBF",
-    "PSORBF": "PSO-RBF",
-    "WOARBF": "WOA-RBF",
-    "MLPCompensator": "MLP",
-    "GPCompensator": "GP",
-    "PolynomialRidge": "polynomial ridge",
-    "KinematicCalibration": "kinematic calibration",
-    "Oracle": "oracle",
-    "NoCompensation": "no compensation",
-}
-#: display order: the paper's three models first, the brackets (none, oracle) last
-MODEL_ORDER = tuple(MODEL_LABELS)
-#: the paper's proposed model, the reference of every paired test
-REFERENCE_MODEL = "WOARBF"
-#: the paper's claimed ranking, best first
-PAPER_RANKING = ("WOARBF", "PSORBF", "RBFNetwork")
-#: models whose fit is a metaheuristic search with a ``fit/best_fitness`` curve
+#: the paper's proposed model (``model_config``), the reference of the paired tests
+REFERENCE_CONFIG = "woa_rbf"
+#: the paper's claimed ranking (``model_config``), best first
+PAPER_RANKING = ("woa_rbf", "pso_rbf", "rbf")
+#: model classes whose fit is a metaheuristic search with a ``fit/best_fitness`` curve
 METAHEURISTIC_MODELS = ("PSORBF", "WOARBF")
+#: model classes that bracket every result: no compensation (after = before) and the oracle
+#: (the simulator's exact drive error); shown for scale, never recommended or tested
+BRACKET_MODELS = ("NoCompensation", "Oracle")
+#: the metric that ranks models (DESIGN.md §6)
+RANK_METRIC = "after/mean_position_error_mm"
 
 
 class ReportError(RuntimeError):
     """The tracking store lacks what the report needs; the message says how to produce it."""
 
 
+class SweepAmbiguity(ReportError):
+    """Several sweeps match and none was chosen; the message lists the candidates."""
+
+
 @dataclass(frozen=True)
 class RunRecord:
-    """One FINISHED child run: identity tags, flattened params and logged metrics."""
+    """One child run: identity tags, flattened params and logged metrics."""
 
     run_id: str
     model: str
     model_config: str
+    label: str
+    cell: str
     seed: int
-    start_time: int
-    artifact_uri: str
-    tags: dict[str, str] = field(repr=False)
-    params: dict[str, str] = field(repr=False)
-    metrics: dict[str, float] = field(repr=False)
+    sweep_id: str = ""
+    parent_run_id: str = ""
+    status: str = "FINISHED"
+    start_time: int = 0
+    artifact_uri: str = ""
+    tags: dict[str, str] = field(default_factory=dict, repr=False)
+    params: dict[str, str] = field(default_factory=dict, repr=False)
+    metrics: dict[str, float] = field(default_factory=dict, repr=False)
 
     @property
-    def label(self) -> str:
-        """Readable model name, e.g. ``WOA-RBF``."""
-        return MODEL_LABELS.get(self.model, self.model)
+    def sweep_key(self) -> str:
+        """The sweep this run belongs to (its parent's id for runs logged before ``sweep_id``)."""
+        return self.sweep_id or f"parent:{self.parent_run_id}"
+
+    @property
+    def n_train(self) -> int:
+        """The logged ``dataset.n_train`` (-1 if not logged)."""
+        try:
+            return int(self.params.get("dataset.n_train", "-1"))
+        except ValueError:
+            return -1
+
+    @property
+    def is_bracket(self) -> bool:
+        """No compensation or the oracle: a bracket, not a compensation method."""
+        return self.model in BRACKET_MODELS
 
 
-def producing_command(run_experiment: str, cell: str) -> str:
+@dataclass(frozen=True)
+class Parent:
+    """A sweep's parent run (tag ``sweep=true``)."""
+
+    run_id: str
+    name: str
+    sweep_id: str
+    kind: str
+    cell: str
+    status: str
+    start_time: int
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """The runs of one sweep that a report uses, with the parents they hang from."""
+
+    key: str
+    parents: tuple[Parent, ...]
+    kind: str
+    n_children: int
+    n_finished: int
+    cells: tuple[str, ...]
+
+    @property
+    def sweep_id(self) -> str:
+        return self.key.removeprefix("parent:")
+
+    @property
+    def option(self) -> list[str]:
+        """The command-line option that picks this sweep."""
+        if self.key.startswith("parent:"):
+            return ["--parent-run-id", self.sweep_id]
+        return ["--sweep", self.sweep_id]
+
+
+@dataclass(frozen=True)
+class Selection:
+    """FINISHED children of the chosen sweeps, the cells they cover, and the sweeps."""
+
+    experiment: str
+    runs: tuple[RunRecord, ...]
+    cells: tuple[str, ...]
+    sweeps: tuple[Sweep, ...]
+    explicit: bool
+
+    def of_cell(self, cell: str) -> list[RunRecord]:
+        return [r for r in self.runs if r.cell == cell]
+
+    def sweeps_of(self, cell: str) -> list[Sweep]:
+        return [s for s in self.sweeps if cell in s.cells]
+
+    def options(self) -> list[str]:
+        """``--sweep ...`` (or ``--parent-run-id ...``) options that pick these sweeps again."""
+        return [arg for sweep in self.sweeps for arg in sweep.option]
+
+    @property
+    def sweep_ids(self) -> list[str]:
+        return [s.sweep_id for s in self.sweeps]
+
+
+def producing_command(run_experiment: str, cell: str | None = None) -> str:
     """The experiment command that logs the runs a report section needs."""
-    return f"python -m ppps_bench +experiment={run_experiment} cell={cell}"
+    cell_part = f" cell={cell}" if cell else ""
+    return f"python -m ppps_bench +experiment={run_experiment}{cell_part}"
 
 
 def open_store(uri: str) -> Any:
@@ -84,7 +163,7 @@ def open_store(uri: str) -> Any:
     return MlflowClient(tracking_uri=uri)
 
 
-def _search_all(client: Any, experiment_id: str, filter_string: str) -> list[Any]:
+def _search_all(client: Any, experiment_id: str, filter_string: str = "") -> list[Any]:
     runs: list[Any] = []
     token = None
     while True:
@@ -99,11 +178,17 @@ def _search_all(client: Any, experiment_id: str, filter_string: str) -> list[Any
 
 def _record(run: Any) -> RunRecord:
     tags = dict(run.data.tags)
+    model = tags.get("model", "unknown")
     return RunRecord(
         run_id=run.info.run_id,
-        model=tags.get("model", "unknown"),
-        model_config=tags.get("model_config", "") or tags.get("model", "unknown"),
+        model=model,
+        model_config=tags.get("model_config", "") or model,
+        label=tags.get("model_label", "") or model,
+        cell=tags.get("cell", "") or tags.get("errors", ""),  # ``errors`` before the rename
         seed=int(tags.get("seed", "-1")),
+        sweep_id=tags.get("sweep_id", ""),
+        parent_run_id=tags.get("mlflow.parentRunId", ""),
+        status=str(run.info.status),
         start_time=int(run.info.start_time or 0),
         artifact_uri=str(run.info.artifact_uri or ""),
         tags=tags,
@@ -112,76 +197,249 @@ def _record(run: Any) -> RunRecord:
     )
 
 
-def load_runs(
-    client: Any, experiment_name: str, run_experiment: str, cell: str, uri: str
-) -> list[RunRecord]:
-    """FINISHED multirun children with tags ``experiment=run_experiment`` and ``cell``.
-
-    Raises :class:`ReportError` naming the command that produces them when there are none.
-    """
-    experiment = client.get_experiment_by_name(experiment_name)
-    if experiment is None:
-        raise ReportError(
-            f"no MLflow experiment {experiment_name!r} in {uri}: run "
-            f"{producing_command(run_experiment, cell)}"
-        )
-    query = (
-        f"tags.experiment = '{run_experiment}' AND tags.cell = '{cell}' "
-        "AND attributes.status = 'FINISHED'"
+def _parent(run: Any) -> Parent:
+    tags = run.data.tags
+    return Parent(
+        run_id=run.info.run_id,
+        name=str(run.info.run_name or run.info.run_id),
+        sweep_id=tags.get("sweep_id", ""),
+        kind=tags.get("sweep_kind", "?"),
+        cell=tags.get("cell", ""),
+        status=str(run.info.status),
+        start_time=int(run.info.start_time or 0),
     )
-    found = [
-        _record(r)
-        for r in _search_all(client, experiment.experiment_id, query)
-        if "mlflow.parentRunId" in r.data.tags
-    ]
-    if not found:
-        raise ReportError(
-            f"no FINISHED runs with experiment={run_experiment}, cell={cell} in {uri}: "
-            f"run {producing_command(run_experiment, cell)}"
-        )
-    return found
 
 
-def latest_per_seed(runs: Iterable[RunRecord]) -> tuple[list[RunRecord], int]:
-    """Keep the newest run per (model config, seed); also return how many were dropped."""
-    newest: dict[tuple[str, int], RunRecord] = {}
-    total = 0
-    for run in runs:
-        total += 1
-        key = (run.model_config, run.seed)
-        if key not in newest or run.start_time > newest[key].start_time:
-            newest[key] = run
-    kept = sorted(newest.values(), key=lambda r: (r.model_config, r.seed))
-    return kept, total - len(kept)
+def load_experiment(
+    client: Any, experiment: str, uri: str
+) -> tuple[list[RunRecord], dict[str, Parent]]:
+    """Every child run (any status) of MLflow experiment ``experiment``, and its sweep parents.
 
-
-def _order_key(run: RunRecord) -> tuple[float, str]:
-    # unknown model classes go after the known learners, before the oracle / none brackets
-    rank = MODEL_ORDER.index(run.model) if run.model in MODEL_ORDER else len(MODEL_ORDER) - 2.5
-    return rank, run.model_config
-
-
-def group_by_model(runs: Sequence[RunRecord]) -> dict[str, list[RunRecord]]:
-    """Runs per model, keyed by label (``label [model_config]`` when a class appears twice).
-
-    Groups are in :data:`MODEL_ORDER`; runs within a group are sorted by seed.
+    Raises :class:`ReportError` naming the producing command when the experiment is missing.
     """
+    found = client.get_experiment_by_name(experiment)
+    if found is None:
+        raise ReportError(
+            f"no MLflow experiment {experiment!r} in {uri}: run {producing_command(experiment)}"
+        )
+    runs = _search_all(client, found.experiment_id)
+    children = [_record(r) for r in runs if "mlflow.parentRunId" in r.data.tags]
+    parents = {r.info.run_id: _parent(r) for r in runs if r.data.tags.get("sweep") == "true"}
+    return children, parents
+
+
+def _when(ms: int) -> str:
+    return time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(ms / 1000)) if ms else "?"
+
+
+def describe_sweeps(sweeps: Iterable[Sweep]) -> str:
+    """One line per parent run: sweep id, run name and id, start, children, kind, cells."""
+    header = ("sweep_id", "parent run (id)", "started", "children", "kind", "cells")
+    rows = [
+        (
+            s.sweep_id,
+            f"{p.name} ({p.run_id})",
+            _when(p.start_time),
+            f"{s.n_finished} finished of {s.n_children}",
+            s.kind,
+            ",".join(s.cells),
+        )
+        for s in sweeps
+        for p in s.parents
+    ]
+    widths = [max(len(str(x)) for x in col) for col in zip(header, *rows, strict=True)]
+    return "\n".join(
+        "  " + "  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip()
+        for row in (header, *rows)
+    )
+
+
+def _sweeps(
+    children: Sequence[RunRecord], parents: dict[str, Parent], keys: Iterable[str]
+) -> list[Sweep]:
+    """The :class:`Sweep` of each key, newest first."""
+    out = []
+    for key in keys:
+        mine = [c for c in children if c.sweep_key == key]
+        ids = sorted({c.parent_run_id for c in mine})
+        mine_parents = tuple(
+            parents.get(pid)
+            or Parent(pid, pid, key.removeprefix("parent:"), "?", "", "?", 0)  # untagged parent
+            for pid in ids
+        )
+        kinds = sorted(
+            {p.kind for p in mine_parents} | {c.tags.get("sweep_kind", "?") for c in mine}
+        )
+        kinds = [k for k in kinds if k != "?"] or ["?"]
+        out.append(
+            Sweep(
+                key=key,
+                parents=tuple(sorted(mine_parents, key=lambda p: (p.start_time, p.run_id))),
+                kind="+".join(kinds),
+                n_children=len(mine),
+                n_finished=sum(c.status == "FINISHED" for c in mine),
+                cells=tuple(sorted({c.cell for c in mine if c.status == "FINISHED"})),
+            )
+        )
+    start = {s.key: min((p.start_time for p in s.parents), default=0) for s in out}
+    return sorted(out, key=lambda s: (-start[s.key], s.key))
+
+
+def unit_key(run: RunRecord) -> tuple[Hashable, ...]:
+    """What must be unique among a report's runs: cell, model config, seed."""
+    return (run.cell, run.model_config, run.seed)
+
+
+def select_runs(
+    children: Sequence[RunRecord],
+    parents: dict[str, Parent],
+    *,
+    experiment: str,
+    cells: Sequence[str] | None = None,
+    sweeps: Sequence[str] = (),
+    parent_ids: Sequence[str] = (),
+    unit: Callable[[RunRecord], tuple[Hashable, ...]] = unit_key,
+    what: str = "report",
+) -> Selection:
+    """The FINISHED children a report uses (see the module docstring).
+
+    ``sweeps`` / ``parent_ids`` pick sweeps explicitly (their union is used); without them each
+    cell preset in ``cells`` (default: every cell the runs have) must come from one sweep, else
+    :class:`SweepAmbiguity`. Two runs with the same ``unit`` are a :class:`ReportError`.
+    """
+    explicit = bool(sweeps or parent_ids)
+    every = _sweeps(children, parents, dict.fromkeys(c.sweep_key for c in children))
+    if not every:
+        raise ReportError(
+            f"no multirun children in experiment {experiment!r}: run "
+            f"{producing_command(experiment)}"
+        )
+    pool = list(children)
+    if parent_ids:
+        known = {c.parent_run_id for c in children}
+        unknown = [p for p in parent_ids if p not in known]
+        if unknown:
+            raise ReportError(
+                f"no child runs of parent run(s) {', '.join(unknown)} in experiment "
+                f"{experiment!r}; its sweeps:\n{describe_sweeps(every)}"
+            )
+        pool = [c for c in pool if c.parent_run_id in set(parent_ids)]
+    if sweeps:
+        known = {c.sweep_id for c in children} | {c.sweep_key for c in children}
+        unknown = [s for s in sweeps if s not in known]
+        if unknown:
+            raise ReportError(
+                f"no sweep {', '.join(unknown)} in experiment {experiment!r}; its sweeps:\n"
+                f"{describe_sweeps(every)}"
+            )
+        pool = [c for c in pool if c.sweep_id in set(sweeps) or c.sweep_key in set(sweeps)]
+    finished = [c for c in pool if c.status == "FINISHED"]
+    present = sorted({c.cell for c in finished})
+    wanted = list(cells) if cells else present
+    missing = [c for c in wanted if c not in present]
+    if missing:
+        scope = " in the chosen sweep(s)" if explicit else ""
+        raise ReportError(
+            "\n".join(
+                f"no FINISHED runs with cell={c} in experiment {experiment!r}{scope}: run "
+                f"{producing_command(experiment, c)}"
+                for c in missing
+            )
+        )
+    finished = [c for c in finished if c.cell in wanted]
+    if not explicit:
+        ambiguous = [c for c in wanted if len({r.sweep_key for r in finished if r.cell == c}) > 1]
+        if ambiguous:
+            keys = dict.fromkeys(r.sweep_key for r in finished if r.cell in ambiguous)
+            raise SweepAmbiguity(
+                f"several sweeps of experiment {experiment!r} have runs for cell(s) "
+                f"{', '.join(ambiguous)}; a {what} uses one sweep per cell and never mixes them. "
+                "Pick with --sweep SWEEP_ID (repeatable) or --parent-run-id ID (repeatable):\n"
+                + describe_sweeps(_sweeps(children, parents, keys))
+            )
+    _check_unique(finished, unit)
+    used = _sweeps(pool, parents, dict.fromkeys(r.sweep_key for r in finished))
+    used = [
+        Sweep(
+            s.key,
+            s.parents,
+            s.kind,
+            s.n_children,
+            s.n_finished,
+            tuple(c for c in s.cells if c in wanted),
+        )
+        for s in used
+    ]
+    return Selection(
+        experiment=experiment,
+        runs=tuple(sorted(finished, key=lambda r: (r.cell, r.model_config, r.n_train, r.seed))),
+        cells=tuple(wanted),
+        sweeps=tuple(sorted(used, key=lambda s: s.sweep_id)),
+        explicit=explicit,
+    )
+
+
+def _check_unique(
+    runs: Sequence[RunRecord], unit: Callable[[RunRecord], tuple[Hashable, ...]]
+) -> None:
+    """:class:`ReportError` if two runs share a unit (e.g. Optuna trials of one seed)."""
+    seen: dict[tuple[Hashable, ...], list[RunRecord]] = {}
+    for run in runs:
+        seen.setdefault(unit(run), []).append(run)
+    dupes = {k: v for k, v in seen.items() if len(v) > 1}
+    if not dupes:
+        return
+    key, group = next(iter(dupes.items()))
+    sweeps = sorted(
+        {f"{r.sweep_id or r.parent_run_id} ({r.tags.get('sweep_kind', '?')})" for r in group}
+    )
+    raise ReportError(
+        f"{len(dupes)} model/seed cell(s) have more than one run, e.g. {len(group)} runs of "
+        f"{key} in sweep(s) {', '.join(sweeps)}; a report needs one run per model and seed "
+        "(an Optuna sweep has one run per trial: report a seed or grid sweep instead)"
+    )
+
+
+def median_of(runs: Sequence[RunRecord], key: str) -> float:
+    """Median of the logged ``key`` over ``runs`` (NaN when none logged it)."""
+    values = np.array([r.metrics.get(key, np.nan) for r in runs], dtype=float)
+    values = values[np.isfinite(values)]
+    return float(np.median(values)) if values.size else float("nan")
+
+
+def group_by_model(
+    runs: Sequence[RunRecord], order_by: str = RANK_METRIC
+) -> dict[str, list[RunRecord]]:
+    """Runs per model config, keyed by its ``model_label`` (``label [config]`` when two configs
+    share a label), ordered by the median of ``order_by`` (lowest first, missing last, then by
+    label); runs within a group sorted by seed."""
     configs: dict[str, list[RunRecord]] = {}
-    for run in sorted(runs, key=_order_key):
+    for run in runs:
         configs.setdefault(run.model_config, []).append(run)
-    classes = [group[0].model for group in configs.values()]
-    groups: dict[str, list[RunRecord]] = {}
-    for config, group in configs.items():
-        label = group[0].label
-        if classes.count(group[0].model) > 1:
-            label = f"{label} [{config}]"
-        groups[label] = sorted(group, key=lambda r: r.seed)
-    return groups
+    labels = [g[0].label for g in configs.values()]
+    named = {
+        (g[0].label if labels.count(g[0].label) == 1 else f"{g[0].label} [{c}]"): g
+        for c, g in configs.items()
+    }
+
+    def order(item: tuple[str, list[RunRecord]]) -> tuple[bool, float, str]:
+        med = median_of(item[1], order_by)
+        return (not np.isfinite(med), med if np.isfinite(med) else 0.0, item[0])
+
+    return {
+        label: sorted(group, key=lambda r: (r.seed, r.n_train))
+        for label, group in sorted(named.items(), key=order)
+    }
 
 
-def find_group(groups: dict[str, list[RunRecord]], model: str) -> str | None:
-    """Label of the first group whose runs are of class ``model`` (``None`` if absent)."""
-    return next((label for label, runs in groups.items() if runs[0].model == model), None)
+def find_group(groups: dict[str, list[RunRecord]], model_config: str) -> str | None:
+    """Label of the group of ``model_config`` (``None`` if absent)."""
+    return next((k for k, runs in groups.items() if runs[0].model_config == model_config), None)
+
+
+def find_class(groups: dict[str, list[RunRecord]], model: str) -> str | None:
+    """Label of the first group whose runs are of model class ``model`` (``None`` if absent)."""
+    return next((k for k, runs in groups.items() if runs[0].model == model), None)
 
 
 class Artifacts:

@@ -1,13 +1,13 @@
-"""Summaries of logged metrics: median [IQR] over seeds, paired Wilcoxon tests, Table 2.
+"""Every table of the reports: summaries of logged metrics, Table 2, the benchmark's tables.
 
 Every number here is a statistic of values the runs logged (DESIGN.md §6 names), except
-Table 2, which no run logs and which is recomputed from the nominal mechanism.
+Table 2, which no run logs and which is recomputed from the nominal mechanism. A table is a
+``(header, rows)`` pair of strings for :func:`ppps_bench.report.markdown.table`.
 """
 
 from __future__ import annotations
 
-import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from itertools import pairwise
 
@@ -16,31 +16,33 @@ import numpy as np
 from ppps_bench import paper
 from ppps_bench.axes import DRIVES, POSE_AXES, POSE_UNITS
 from ppps_bench.kinematics.mechanism import Mechanism
-from ppps_bench.report.runs import MODEL_LABELS, PAPER_RANKING, RunRecord, find_group
+from ppps_bench.report.runs import PAPER_RANKING, RANK_METRIC, RunRecord, find_group
+from ppps_bench.report.statistics import (
+    ALPHA,
+    Friedman,
+    VersusBest,
+    median_iqr,
+    metric_values,
+    paired_wilcoxon,
+)
 
 AXIS_SYMBOLS = dict(zip(POSE_AXES, ["x", "y", "z", "α", "β", "γ"], strict=True))
 AXIS_UNITS = dict(zip(POSE_AXES, POSE_UNITS, strict=True))
 #: printed Table 2 has 2 decimals: a difference above this (mm) is a real mismatch
 TABLE2_TOLERANCE_MM = 0.015
-#: significance level used in the generated sentences
-ALPHA = 0.05
+#: the agreement stated in words (README and report): to ±0.01 mm, the printed precision
+TABLE2_STATED_MM = 0.01
+#: the noise-floor metric; 0 without a tracker, missing from runs logged before it existed
+FLOOR_METRIC = "floor/mean_position_error_mm"
+#: one sentence on why the paper's metric does not rank (DESIGN.md §6)
+PAPER_METRIC_NOTE = (
+    "The paper's metric `improvement/mean_pose_pct` averages the six per-axis mean "
+    "improvements, so one axis whose error before compensation is tiny dominates it; it is "
+    "reported beside the paper but does not rank."
+)
 
 Groups = Mapping[str, Sequence[RunRecord]]
-
-
-def metric_values(runs: Sequence[RunRecord], key: str) -> np.ndarray:
-    """The logged value of ``key`` for each run (NaN where a run did not log it)."""
-    return np.array([run.metrics.get(key, np.nan) for run in runs], dtype=float)
-
-
-def median_iqr(values: np.ndarray) -> tuple[float, float, float]:
-    """``(median, q1, q3)`` ignoring NaNs; all NaN when nothing is finite."""
-    finite = np.asarray(values, dtype=float)
-    finite = finite[np.isfinite(finite)]
-    if finite.size == 0:
-        return (np.nan, np.nan, np.nan)
-    q1, med, q3 = np.percentile(finite, [25, 50, 75])
-    return float(med), float(q1), float(q3)
+Table = tuple[list[str], list[list[str]]]
 
 
 def fmt(value: float, spec: str) -> str:
@@ -48,112 +50,184 @@ def fmt(value: float, spec: str) -> str:
     return "n/a" if not np.isfinite(value) else format(value, spec)
 
 
-def fmt_median_iqr(values: np.ndarray, spec: str) -> str:
-    """``median [q1, q3]``."""
+def fmt_median_iqr(values: np.ndarray, spec: str, missing: str = "n/a") -> str:
+    """``median [q1, q3]`` (``missing`` when nothing is finite)."""
     med, q1, q3 = median_iqr(values)
     if not np.isfinite(med):
-        return "n/a"
+        return missing
     return f"{fmt(med, spec)} [{fmt(q1, spec)}, {fmt(q3, spec)}]"
 
 
+def floor_ratios(runs: Sequence[RunRecord]) -> np.ndarray:
+    """Per run ``after/mean_position_error_mm / floor/mean_position_error_mm``; NaN where the
+    floor is 0 (no tracker) or was not logged."""
+    after = metric_values(runs, RANK_METRIC)
+    floor = metric_values(runs, FLOOR_METRIC)
+    ok = np.isfinite(floor) & (floor > 0)
+    return np.where(ok, after / np.where(ok, floor, 1.0), np.nan)
+
+
+def worse_than_before(runs: Sequence[RunRecord]) -> list[RunRecord]:
+    """The runs whose mean position error after compensation exceeds the one before."""
+    return [
+        r
+        for r in runs
+        if r.metrics.get(RANK_METRIC, np.nan)
+        > r.metrics.get("before/mean_position_error_mm", np.inf)
+    ]
+
+
+def worse_text(runs: Sequence[RunRecord]) -> str:
+    """``k of n`` runs worse than uncompensated."""
+    return f"{len(worse_than_before(runs))} of {len(runs)}"
+
+
+def has_floor(runs: Sequence[RunRecord]) -> bool:
+    """Whether any run logged a positive noise floor."""
+    return bool(np.any(metric_values(runs, FLOOR_METRIC) > 0))
+
+
+# ---------------------------------------------------------------- paper-reproduction tables
 @dataclass(frozen=True)
 class HeadlineRow:
-    """One row of the headline table: a logged metric, how to print it, the paper's value."""
+    """One row of the headline table: a logged metric, how to print it, the paper's value.
+
+    ``summary`` replaces the median [IQR] of ``key`` (e.g. a count of runs)."""
 
     key: str
     label: str
     spec: str
+    summary: Callable[[Sequence[RunRecord]], str] | None = None
 
     @property
     def paper_value(self) -> float | None:
         return paper.PAPER_RESULTS.get(self.key)
 
+    def cell(self, runs: Sequence[RunRecord]) -> str:
+        if self.summary is not None:
+            return self.summary(runs)
+        return fmt_median_iqr(metric_values(runs, self.key), self.spec)
 
-def headline_rows() -> list[HeadlineRow]:
-    """The headline metrics in table order: per-axis mean/max improvement, pose, position, time."""
+
+def headline_rows(with_floor: bool = False) -> list[HeadlineRow]:
+    """The headline metrics in table order: the ranking metric and the robust ones first, then
+    the paper's metric and its per-axis parts, then the fit time."""
     rows = [
+        HeadlineRow(RANK_METRIC, "**mean position error after [mm]** (ranks)", ".3g"),
+        HeadlineRow("before/mean_position_error_mm", "mean position error before [mm]", ".3g"),
+        HeadlineRow("after/p95_position_error_mm", "p95 position error after [mm]", ".3g"),
+        HeadlineRow("after/max_position_error_mm", "max position error after [mm]", ".3g"),
+        HeadlineRow("after/mean_attitude_error_deg", "mean attitude error after [deg]", ".3g"),
+        HeadlineRow("harm/fraction_worse", "fraction of poses worse than before", ".3g"),
+        HeadlineRow(
+            "runs/worse_than_before", "runs with mean position error after > before", "", worse_text
+        ),
+    ]
+    if with_floor:
+        rows += [
+            HeadlineRow(FLOOR_METRIC, "noise floor [mm]", ".3g"),
+            HeadlineRow(
+                "ratio/floor",
+                "after / noise floor (per seed)",
+                ".3g",
+                lambda runs: fmt_median_iqr(floor_ratios(runs), ".3g", "—"),
+            ),
+        ]
+    rows.append(
+        HeadlineRow("improvement/mean_pose_pct", "paper's metric: mean pose improvement [%]", ".2f")
+    )
+    rows += [
         HeadlineRow(
             f"improvement/{stat}_{a}_pct", f"{stat} {AXIS_SYMBOLS[a]} improvement [%]", ".1f"
         )
         for stat in ("mean", "max")
         for a in POSE_AXES
     ]
-    rows += [
-        HeadlineRow("improvement/mean_pose_pct", "**mean pose accuracy improvement [%]**", ".2f"),
-        HeadlineRow("before/mean_position_error_mm", "mean position error before [mm]", ".3g"),
-        HeadlineRow("after/mean_position_error_mm", "mean position error after [mm]", ".3g"),
-        HeadlineRow("fit_seconds", "fit time [s]", ".3g"),
-    ]
+    rows.append(HeadlineRow("fit_seconds", "fit time [s]", ".3g"))
     return rows
 
 
-def headline_table(groups: Groups) -> tuple[list[str], list[list[str]]]:
+def headline_table(groups: Groups) -> Table:
     """Header and rows: metric, the paper's WOA-RBF value, then median [IQR] per model."""
     header = ["metric", "paper (WOA-RBF)", *groups]
+    with_floor = any(has_floor(runs) for runs in groups.values())
     body = []
-    for row in headline_rows():
+    for row in headline_rows(with_floor):
         theirs = row.paper_value
         cells = [row.label, "—" if theirs is None else format(theirs, "g")]
-        cells += [
-            fmt_median_iqr(metric_values(runs, row.key), row.spec) for runs in groups.values()
-        ]
+        cells += [row.cell(runs) for runs in groups.values()]
         body.append(cells)
     return header, body
 
 
-def eps_table(groups: Groups) -> tuple[list[str], list[list[str]]]:
-    """Median over seeds of the logged mean / max prediction deviation ε per drive [mm]."""
+def eps_table(groups: Groups, exact: bool) -> Table:
+    """Median over seeds of the logged mean / max prediction deviation ε per drive [mm]:
+    ``prediction/eps_exact_*`` (against the noise-free drive error) if ``exact``, else
+    ``prediction/eps_*`` (against the measured targets)."""
+    prefix = "prediction/eps_exact_" if exact else "prediction/eps_"
     header = ["model", *(f"Δ{d} mean / max" for d in DRIVES)]
     body = []
     for label, runs in groups.items():
         cells = [label]
         for d in DRIVES:
-            mean = median_iqr(metric_values(runs, f"prediction/eps_mean_{d}"))[0]
-            top = median_iqr(metric_values(runs, f"prediction/eps_max_{d}"))[0]
+            mean = median_iqr(metric_values(runs, f"{prefix}mean_{d}"))[0]
+            top = median_iqr(metric_values(runs, f"{prefix}max_{d}"))[0]
             cells.append(f"{fmt(mean, '.2g')} / {fmt(top, '.2g')}")
         body.append(cells)
     return header, body
 
 
 @dataclass(frozen=True)
-class PairedTest:
-    """Wilcoxon signed-rank test of reference minus other, paired by seed."""
+class Fig12Ours:
+    """Our prediction deviations of one model beside one of the paper's Fig. 12 claims."""
 
-    n: int
-    median_difference: float
-    p_value: float
+    label: str
+    claim_pct: float
+    relative: np.ndarray  # |Δd_hat − Δd| / |Δd|, pooled over samples, drives and seeds
+    absolute: Mapping[str, np.ndarray]  # ε per drive [mm], pooled over samples and seeds
 
 
-def paired_wilcoxon(
-    reference: Sequence[RunRecord], other: Sequence[RunRecord], key: str
-) -> PairedTest:
-    """Two-sided Wilcoxon signed-rank test on ``key`` over the seeds both groups have."""
-    ref = {r.seed: r.metrics.get(key, np.nan) for r in reference}
-    oth = {r.seed: r.metrics.get(key, np.nan) for r in other}
-    seeds = sorted(
-        s for s in ref.keys() & oth.keys() if np.isfinite(ref[s]) and np.isfinite(oth[s])
-    )
-    diff = np.array([ref[s] - oth[s] for s in seeds], dtype=float)
-    if diff.size == 0:
-        return PairedTest(0, np.nan, np.nan)
-    if not np.any(diff):
-        return PairedTest(diff.size, 0.0, 1.0)
-    from scipy.stats import wilcoxon
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # small-sample notes; the table states n
-        p = float(wilcoxon(diff).pvalue)
-    return PairedTest(diff.size, float(np.median(diff)), p)
+def fig12_claims_table(
+    rows: Sequence[Fig12Ours], eps_claim_mm: float, eps_drives: Sequence[str]
+) -> Table:
+    """The paper's Fig. 12 claims beside ours: share of test predictions within the claimed
+    relative deviation, its 95th percentile, and the share of ε below the claimed bound on the
+    named drives with their maximum."""
+    header = [
+        "model",
+        "paper: relative deviation within",
+        "ours: share within it",
+        "ours: p95 relative deviation",
+        f"ours: share of ε < {eps_claim_mm:g} mm on {', '.join(f'Δ{d}' for d in eps_drives)}",
+        "ours: max ε there [mm]",
+    ]
+    body = []
+    for row in rows:
+        rel = row.relative[np.isfinite(row.relative)]
+        pooled = np.concatenate([np.asarray(row.absolute[d]) for d in eps_drives])
+        body.append(
+            [
+                row.label,
+                f"{row.claim_pct:g} %",
+                fmt(100.0 * float(np.mean(rel <= row.claim_pct / 100.0)), ".1f") + " %"
+                if rel.size
+                else "n/a",
+                fmt(100.0 * float(np.percentile(rel, 95)), ".3g") + " %" if rel.size else "n/a",
+                fmt(100.0 * float(np.mean(pooled < eps_claim_mm)), ".1f") + " %",
+                fmt(float(pooled.max()), ".3g"),
+            ]
+        )
+    return header, body
 
 
 #: metrics compared between WOA-RBF and each other model: (key, label, unit)
 TESTED_METRICS = (
-    ("improvement/mean_pose_pct", "mean pose improvement", "%"),
-    ("after/mean_position_error_mm", "mean position error after", "mm"),
+    (RANK_METRIC, "mean position error after", "mm"),
+    ("improvement/mean_pose_pct", "paper's metric (mean pose improvement)", "%"),
 )
 
 
-def wilcoxon_table(groups: Groups, reference: str) -> tuple[list[str], list[list[str]]]:
+def wilcoxon_table(groups: Groups, reference: str) -> Table:
     """``reference`` against each other model on :data:`TESTED_METRICS` (p and median diff)."""
     header = ["other model", "pairs"]
     for _, label, unit in TESTED_METRICS:
@@ -174,16 +248,20 @@ def _median(groups: Groups, label: str, key: str) -> float:
     return median_iqr(metric_values(groups[label], key))[0]
 
 
+def significance_words(p: float) -> str:
+    """``a significant difference`` / ``no significant difference`` at :data:`ALPHA`."""
+    return "a significant difference" if p < ALPHA else "no significant difference"
+
+
 def ranking_statement(groups: Groups) -> str:
-    """Whether the paper's WOA-RBF > PSO-RBF > RBF holds, on both tested metrics (medians)."""
-    labels = [find_group(groups, m) for m in PAPER_RANKING]
-    missing = [
-        MODEL_LABELS[m] for m, label in zip(PAPER_RANKING, labels, strict=True) if label is None
-    ]
+    """Whether the paper's WOA-RBF > PSO-RBF > RBF holds: by the median mean position error
+    after (which ranks), then by the paper's metric; and the WOA-RBF vs PSO-RBF test."""
+    labels = [find_group(dict(groups), m) for m in PAPER_RANKING]
+    missing = [m for m, label in zip(PAPER_RANKING, labels, strict=True) if label is None]
     if missing:
         return (
             "The paper's ranking WOA-RBF > PSO-RBF > RBF **cannot be checked**: these runs "
-            f"contain no {', '.join(missing)} model."
+            f"contain no model config {', '.join(f'`{m}`' for m in missing)}."
         )
     present = [label for label in labels if label is not None]
     sentences = []
@@ -201,19 +279,14 @@ def ranking_statement(groups: Groups) -> str:
         sentences.append(
             f"by the median {name} ({values}; best first: {observed}) the paper's ranking {verdict}"
         )
-    test = paired_wilcoxon(groups[present[0]], groups[present[1]], TESTED_METRICS[0][0])
-    significance = "significant" if test.p_value < ALPHA else "not significant"
+    test = paired_wilcoxon(groups[present[0]], groups[present[1]], RANK_METRIC)
     return (
         "**Ranking WOA-RBF > PSO-RBF > RBF:** "
         + "; ".join(sentences)
-        + f". The WOA-RBF vs PSO-RBF difference in mean pose improvement is {significance} "
-        f"at {ALPHA} (Wilcoxon p = {fmt(test.p_value, '.3g')}, {test.n} paired seeds)."
+        + f". Between {present[0]} and {present[1]} the mean position error after shows "
+        f"{significance_words(test.p_value)} at α = {ALPHA} (Wilcoxon p = "
+        f"{fmt(test.p_value, '.3g')}, {test.n} paired seeds). " + PAPER_METRIC_NOTE
     )
-
-
-def smallest_p(n: int) -> float:
-    """The smallest two-sided p-value an exact Wilcoxon test can give with ``n`` pairs."""
-    return 2.0 / 2.0**n if n > 0 else float("nan")
 
 
 def paper_agreement_statement(groups: Groups, reference: str) -> str:
@@ -225,7 +298,8 @@ def paper_agreement_statement(groups: Groups, reference: str) -> str:
             continue
         values = metric_values(groups[reference], row.key)
         med, q1, q3 = median_iqr(values)
-        text = f"{row.label.strip('*')}: paper {theirs:g}, ours {fmt_median_iqr(values, row.spec)}"
+        label = row.label.replace("**", "").removesuffix(" (ranks)")
+        text = f"{label}: paper {theirs:g}, ours {fmt_median_iqr(values, row.spec)}"
         (inside if np.isfinite(med) and q1 <= theirs <= q3 else outside).append(text)
     if not outside:
         return f"All {len(inside)} paper values lie within our {reference} interquartile range."
@@ -234,6 +308,140 @@ def paper_agreement_statement(groups: Groups, reference: str) -> str:
         f"{len(outside) + len(inside)} paper values lie outside our interquartile range over "
         "seeds (" + "; ".join(outside) + ")."
     )
+
+
+# ---------------------------------------------------------------- benchmark tables
+#: the leaderboard's columns after the model: (metric key, header, format)
+LEADERBOARD_METRICS = (
+    (RANK_METRIC, "mean position error after [mm]", ".3g"),
+    ("after/p95_position_error_mm", "p95 position error after [mm]", ".3g"),
+    ("after/max_position_error_mm", "max position error after [mm]", ".3g"),
+    ("after/mean_attitude_error_deg", "mean attitude error after [deg]", ".3g"),
+    ("harm/fraction_worse", "fraction of poses worse than before", ".3g"),
+)
+
+
+def leaderboard_table(groups: Groups) -> Table:
+    """One row per model in the order of ``groups`` (by median mean position error after):
+    median [IQR] over seeds of :data:`LEADERBOARD_METRICS`, seeds worse than before, the
+    per-seed ratio to the noise floor ("—" where the floor is 0 or not logged), fit time.
+    Brackets (no compensation, oracle) are marked and not ranked."""
+    header = [
+        "rank",
+        "model",
+        "seeds",
+        *(h for _, h, _ in LEADERBOARD_METRICS),
+        "seeds worse than before",
+        "after / noise floor",
+        "fit time [s]",
+    ]
+    body, rank = [], 0
+    for label, runs in groups.items():
+        bracket = runs[0].is_bracket
+        rank += not bracket
+        body.append(
+            [
+                "—" if bracket else str(rank),
+                f"{label} (bracket)" if bracket else label,
+                str(len(runs)),
+                *(fmt_median_iqr(metric_values(runs, k), s) for k, _, s in LEADERBOARD_METRICS),
+                worse_text(runs),
+                fmt_median_iqr(floor_ratios(runs), ".3g", "—"),
+                fmt_median_iqr(metric_values(runs, "fit_seconds"), ".3g"),
+            ]
+        )
+    return header, body
+
+
+def paper_metric_table(cells: Mapping[str, Groups]) -> Table:
+    """The paper's metric, median [IQR] over seeds, per model (rows) and cell preset (columns)."""
+    labels = list(dict.fromkeys(label for groups in cells.values() for label in groups))
+    header = ["model", *(f"`{c}`: mean pose improvement [%]" for c in cells)]
+    body = []
+    for label in labels:
+        row = [label]
+        for groups in cells.values():
+            runs = groups.get(label)
+            values = metric_values(runs, "improvement/mean_pose_pct") if runs else np.array([])
+            row.append(fmt_median_iqr(values, ".2f", "—"))
+        body.append(row)
+    return header, body
+
+
+def friedman_text(result: Friedman | None, n_models: int, n_seeds: int) -> str:
+    """One sentence on the Friedman test (or why it was not run)."""
+    if result is None:
+        return (
+            f"Friedman test not run: it needs at least 3 models and 2 seeds common to all "
+            f"(here {n_models} models, {n_seeds} seeds)."
+        )
+    return (
+        f"Friedman test over {result.n_blocks} seeds (blocks) of {result.k} methods "
+        f"(treatments): χ² = {fmt(result.statistic, '.3g')}, p = {fmt(result.p_value, '.3g')} — "
+        f"{significance_words(result.p_value)} among the methods at α = {ALPHA}."
+    )
+
+
+def versus_best_table(best: str, tests: Sequence[VersusBest], unit: str = "mm") -> Table:
+    """Each method against the best: seeds, median paired difference, p raw and Holm-adjusted."""
+    header = [
+        "method",
+        "seeds",
+        f"median of (method − {best}) [{unit}]",
+        "Wilcoxon p",
+        "Holm-adjusted p",
+        f"verdict at α = {ALPHA}",
+    ]
+    body = [
+        [
+            t.label,
+            str(t.n),
+            fmt(t.median_difference, ".3g"),
+            fmt(t.p_value, ".3g"),
+            fmt(t.p_holm, ".3g"),
+            ("significantly " + ("worse" if t.median_difference > 0 else "better"))
+            if t.significant
+            else "no significant difference",
+        ]
+        for t in tests
+    ]
+    return header, body
+
+
+def threshold_text(n_train: float | None, largest: int) -> str:
+    """A pose count, or ``> largest`` when the threshold is never reached."""
+    return f"> {largest}" if n_train is None else f"{n_train:g}"
+
+
+def thresholds_table(
+    needed: Mapping[tuple[str, str], Mapping[float, int | None]], largest: int
+) -> Table:
+    """Training poses each (cell, model) needs to reach each threshold (mm)."""
+    thresholds = sorted({t for per in needed.values() for t in per}, reverse=True)
+    header = ["cell", "model", *(f"poses to reach {t:g} mm" for t in thresholds)]
+    body = [
+        [f"`{cell}`", label, *(threshold_text(per.get(t), largest) for t in thresholds)]
+        for (cell, label), per in needed.items()
+    ]
+    return header, body
+
+
+def distinct_values(runs: Sequence[RunRecord], key: str) -> str:
+    """The distinct values of param ``key`` over ``runs`` (``?`` if none logged it)."""
+    return ", ".join(sorted({run.params.get(key, "?") for run in runs}))
+
+
+def settings_table(groups: Groups, notes: Mapping[str, str]) -> Table:
+    """Each model config's logged ``model.*`` params (all values where they vary) and the note
+    on how they were chosen (``notes[model_config]``)."""
+    header = ["model", "config", "settings (logged `model.*` params)", "how they were chosen"]
+    body = []
+    for label, runs in groups.items():
+        config = runs[0].model_config
+        keys = sorted({k for r in runs for k in r.params if k.startswith("model.")})
+        settings = "; ".join(f"{k.removeprefix('model.')}={distinct_values(runs, k)}" for k in keys)
+        body.append([label, f"`{config}`", settings or "—", notes.get(config) or "—"])
+    return header, body
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ the same way (it is >= the floor).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -43,11 +43,11 @@ from ppps_bench.simulation.tracker import LaserTracker
 __all__ = ["NoiseFloor", "noise_floor", "tracker_pose_covariance", "tracker_pose_jacobian"]
 
 DEG = np.pi / 180.0
-#: draws per chunk of the Monte Carlo (bounds memory to ~ 3 M chunk doubles)
+#: Monte Carlo draws per chunk (each chunk holds 6 M x _CHUNK doubles of pose errors)
 _CHUNK = 500
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class NoiseFloor:
     """Result of :func:`noise_floor`; errors along the trajectory, mm and degrees.
 
@@ -61,7 +61,7 @@ class NoiseFloor:
     mean_position_error_mm: float
     mc_stderr_mm: float
     mean_attitude_error_deg: float
-    rms_position_error_mm: np.ndarray
+    rms_position_error_mm: np.ndarray = field(repr=False)
     unweighted_mean_position_error_mm: float
     rank: int
     n_draws: int
@@ -135,7 +135,7 @@ def noise_floor(
     """The measurement-noise floor of ``cell`` for these training poses (module doc).
 
     ``train_inputs`` (N, 6): the poses the tracker measured [mm, deg]; ``trajectory`` (M, 6);
-    ``rng`` draws ``de ~ N(0, F^+)`` (and the same normals for the unweighted variant);
+    ``rng`` draws ``de ~ N(0, F^+)``, then (continuing the stream) the unweighted variant;
     ``rtol``: relative singular-value threshold of the identifiable subspace. Exactly 0
     without a tracker or with a zero-MPE tracker.
     """

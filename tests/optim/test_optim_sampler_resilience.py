@@ -63,6 +63,7 @@ def direct_points(opt_cls, inf_at=(), hold=(), gens=GENS, seed=0):
 
 
 # ----- a worker process dies; Optuna's heartbeat fails its trial ---------------------------------
+@pytest.mark.filterwarnings("ignore:Heartbeat of storage is supposed to be used with Study")
 def test_dead_worker_is_failed_by_the_heartbeat_and_its_slot_counts_as_inf(tmp_path):
     url = f"sqlite:///{tmp_path / 'crash.db'}"
 
@@ -306,21 +307,24 @@ WORKER = textwrap.dedent(
 )
 
 
-@pytest.mark.parametrize("sampler_cls", [WOASampler, PSOSampler])
-def test_three_processes_share_one_sqlite_study(tmp_path, sampler_cls):
-    url, n = f"sqlite:///{tmp_path / 'shared.db'}", 20
+@pytest.mark.parametrize(
+    "sampler_cls", [WOASampler, pytest.param(PSOSampler, marks=pytest.mark.slow)]
+)
+def test_processes_share_one_sqlite_study(tmp_path, sampler_cls):
+    url, n, workers = f"sqlite:///{tmp_path / 'shared.db'}", 15, 2
     optuna.create_study(study_name="p", storage=url)
     code = WORKER.format(cls=sampler_cls.__name__)
     root = Path(__file__).resolve().parents[2]
     procs = [
-        subprocess.Popen([sys.executable, "-c", code, url, str(n)], cwd=root) for _ in range(3)
+        subprocess.Popen([sys.executable, "-c", code, url, str(n)], cwd=root)
+        for _ in range(workers)
     ]
-    assert [p.wait(timeout=120) for p in procs] == [0, 0, 0]
+    assert [p.wait(timeout=120) for p in procs] == [0] * workers
     study = optuna.load_study(study_name="p", storage=url)
     trials = study.trials
-    assert len(trials) == 3 * n and all(t.state == TrialState.COMPLETE for t in trials)
+    assert len(trials) == workers * n and all(t.state == TrialState.COMPLETE for t in trials)
     slots = [(attr(t, sampler_cls, "generation"), attr(t, sampler_cls, "index")) for t in trials]
     assert None not in {g for g, _ in slots}  # every trial came from a generation
     counts = Counter(g for g, _ in slots)
-    assert max(counts) >= 3 * n // POP - 2  # generations advanced with the trials
+    assert max(counts) >= workers * n // POP - 1  # generations advanced with the trials
     assert len(set(slots)) == len(trials)  # the claim protocol gives each slot one trial

@@ -102,6 +102,7 @@ def fisher_pinv(cell, X):
 
 
 def test_floor_covariance_matches_an_explicit_fisher_pseudo_inverse(box, traj):
+    """Another generalized inverse gives the same trajectory covariance: the error is estimable."""
     cell = tracker_cell()
     X = some_poses(box, 200, 5)
     C, _, _, rank = fisher_pinv(cell, X)
@@ -173,6 +174,7 @@ def test_noise_floor_validates_n_draws(box, traj):
         noise_floor(tracker_cell(), some_poses(box, 50, 0), traj, np.random.default_rng(0), 1)
 
 
+@pytest.mark.slow
 def test_kinematic_calibration_attains_the_floor_on_the_tracker_preset(traj):
     """Per seed the error is one noise realization (~30% spread): compare the 8-seed mean."""
     ratios = []

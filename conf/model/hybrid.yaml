@@ -1,0 +1,8 @@
+# Kinematic calibration, then a GP on the drive error it leaves (ppps_bench.models.hybrid):
+# for pose-dependent errors no structural-error vector can express. Swap the learned part
+# with e.g. model/residual=... in a config of your own; its keys: model.residual.*.
+defaults:
+  - kinematic_calibration@calibration
+  - gp@residual
+  - _self_
+_target_: ppps_bench.models.hybrid.HybridCompensator

@@ -1,0 +1,250 @@
+"""``python -m ppps_bench.report``: build a report from the runs of one sweep per cell preset.
+
+Kinds: ``paper`` (:mod:`.paper_reproduction`, MLflow experiment ``paper_comparison`` by default)
+and ``benchmark`` (:mod:`.benchmark`, experiments ``benchmark`` and ``learning_curve``); the
+kind follows from ``--experiment benchmark`` unless ``--kind`` is given. The runs are the
+FINISHED children of the sweeps named by ``--sweep`` or ``--parent-run-id``; without them each
+cell preset must have exactly one sweep, else the command lists the candidates and exits 1
+(it never mixes sweeps silently). A missing store, experiment or preset is an error that names
+the command producing it (exit code 1).
+
+The report goes to ``<out>/<name>/`` (``index.md`` and PNGs): by default
+``outputs/reports/<experiment>-<sweep_id>/`` under the working directory, never the committed
+``reports/``; ``--out reports --name paper_reproduction`` writes the committed one::
+
+    python -m ppps_bench.report --sweep 2026-01-01_10-00-00_1234
+    python -m ppps_bench.report --experiment benchmark
+    python -m ppps_bench.report --cells paper tracker --out reports --name paper_reproduction
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from ppps_bench.config import default_tracking_uri
+from ppps_bench.report.runs import (
+    ReportError,
+    RunRecord,
+    Selection,
+    load_experiment,
+    open_store,
+    select_runs,
+)
+
+#: the default parent folder of a report, relative to the working directory
+DEFAULT_OUT = "outputs/reports"
+#: the MLflow experiment each kind reads by default
+DEFAULT_EXPERIMENT = {"paper": "paper_comparison", "benchmark": "benchmark"}
+DEFAULT_LEARNING_CURVE = "learning_curve"
+#: a report (index.md and PNGs) above this size is warned about
+MAX_REPORT_BYTES = 5 * 1024 * 1024
+
+
+def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """The command-line options (see the module docstring)."""
+    parser = argparse.ArgumentParser(
+        prog="python -m ppps_bench.report",
+        description="Build a report (paper reproduction or benchmark) from tracked MLflow runs.",
+    )
+    parser.add_argument(
+        "--kind",
+        choices=("paper", "benchmark"),
+        default=None,
+        help="report kind (default: benchmark for --experiment benchmark, else paper)",
+    )
+    parser.add_argument(
+        "--tracking-uri",
+        default=None,
+        help="MLflow store (default: the CLI's, tracking.uri of the composed config)",
+    )
+    parser.add_argument(
+        "--experiment",
+        "--experiment-name",
+        "--run-experiment",
+        dest="experiment",
+        default=None,
+        help="MLflow experiment (= the runs' experiment name; default: paper_comparison, or "
+        "benchmark for --kind benchmark)",
+    )
+    parser.add_argument(
+        "--cells",
+        nargs="+",
+        default=None,
+        help="cell presets, one section each (default: every cell of the chosen sweeps)",
+    )
+    pick = parser.add_mutually_exclusive_group()
+    pick.add_argument(
+        "--sweep",
+        action="append",
+        default=[],
+        metavar="SWEEP_ID",
+        help="use the children of this sweep (the sweep_id tag; repeatable)",
+    )
+    pick.add_argument(
+        "--parent-run-id",
+        action="append",
+        default=[],
+        metavar="ID",
+        help="use the children of this parent run (repeatable)",
+    )
+    parser.add_argument(
+        "--learning-curve-experiment",
+        default=DEFAULT_LEARNING_CURVE,
+        help="benchmark only: the MLflow experiment of the learning-curve runs",
+    )
+    parser.add_argument(
+        "--learning-curve-sweep",
+        action="append",
+        default=[],
+        metavar="SWEEP_ID",
+        help="benchmark only: the learning-curve sweep (repeatable; default: the only one)",
+    )
+    parser.add_argument(
+        "--name", default=None, help="report folder name (default: <experiment>-<sweep_id>)"
+    )
+    parser.add_argument(
+        "--out", default=DEFAULT_OUT, help=f"parent folder of the report (default: {DEFAULT_OUT})"
+    )
+    args = parser.parse_args(argv)
+    if args.kind is None:
+        args.kind = "benchmark" if args.experiment == DEFAULT_EXPERIMENT["benchmark"] else "paper"
+    if args.experiment is None:
+        args.experiment = DEFAULT_EXPERIMENT[args.kind]
+    if args.tracking_uri is None:
+        args.tracking_uri = default_tracking_uri()
+    return args
+
+
+def portable(text: str) -> str:
+    """A path or SQLite URI under the working directory, written relative to it."""
+    root = os.getcwd().rstrip("/") + "/"
+    prefix = "sqlite:///" if text.startswith("sqlite:///") else ""
+    path = text[len(prefix) :]
+    if path.startswith(root):
+        return prefix + path[len(root) :]
+    return text
+
+
+def default_name(selection: Selection) -> str:
+    """``<experiment>-<sweep_id>`` (every sweep id, sorted, when several)."""
+    return "-".join([selection.experiment, *sorted(selection.sweep_ids)])
+
+
+def regenerate_command(
+    args: argparse.Namespace, selection: Selection, learning_curve: Selection | None
+) -> str:
+    """The exact command that rebuilds this report from the same sweeps into the same folder."""
+    parts = [
+        "--kind",
+        args.kind,
+        "--tracking-uri",
+        portable(args.tracking_uri),
+        "--experiment",
+        selection.experiment,
+        "--cells",
+        *selection.cells,
+        *selection.options(),
+    ]
+    if args.kind == "benchmark" and learning_curve is not None:
+        parts += ["--learning-curve-experiment", learning_curve.experiment]
+        parts += [x for s in learning_curve.sweeps for x in ("--learning-curve-sweep", s.sweep_id)]
+    if portable(str(args.out)) != DEFAULT_OUT:
+        parts += ["--out", portable(str(args.out))]
+    if args.name:
+        parts += ["--name", args.name]
+    return "python -m ppps_bench.report " + " ".join(shlex.quote(p) for p in parts)
+
+
+def learning_curve_unit(run: RunRecord) -> tuple[str, str, int, int]:
+    """What must be unique among learning-curve runs: cell, model config, n_train, seed."""
+    return (run.cell, run.model_config, run.n_train, run.seed)
+
+
+def select_learning_curve(
+    client: object, args: argparse.Namespace
+) -> tuple[Selection | None, str | None]:
+    """The learning-curve selection, or ``None`` and why (no such experiment, and none asked)."""
+    try:
+        children, parents = load_experiment(
+            client, args.learning_curve_experiment, args.tracking_uri
+        )
+    except ReportError as exc:
+        if args.learning_curve_sweep:
+            raise
+        return None, str(exc)
+    return (
+        select_runs(
+            children,
+            parents,
+            experiment=args.learning_curve_experiment,
+            sweeps=args.learning_curve_sweep,
+            unit=learning_curve_unit,
+            what="learning curve",
+        ),
+        None,
+    )
+
+
+def prepare_output(directory: Path) -> None:
+    """Create ``directory`` and remove a previous report's ``index.md`` and PNGs from it."""
+    directory.mkdir(parents=True, exist_ok=True)
+    for old in [*directory.glob("*.png"), directory / "index.md"]:
+        old.unlink(missing_ok=True)
+
+
+def build(args: argparse.Namespace) -> Path:
+    """Select the runs, write ``<out>/<name>/index.md`` and its figures; the index path."""
+    client = open_store(args.tracking_uri)
+    children, parents = load_experiment(client, args.experiment, args.tracking_uri)
+    selection = select_runs(
+        children,
+        parents,
+        experiment=args.experiment,
+        cells=args.cells,
+        sweeps=args.sweep,
+        parent_ids=args.parent_run_id,
+    )
+    learning_curve, missing = (
+        select_learning_curve(client, args) if args.kind == "benchmark" else (None, None)
+    )
+    out = Path(args.out) / (args.name or default_name(selection))
+    command = regenerate_command(args, selection, learning_curve)
+    uri = portable(args.tracking_uri)
+    prepare_output(out)
+    if args.kind == "benchmark":
+        from ppps_bench.report import benchmark
+
+        sections = benchmark.build_report(
+            client, selection, learning_curve, missing, out, uri, command
+        )
+    else:
+        from ppps_bench.report import paper_reproduction
+
+        sections = paper_reproduction.build_report(client, selection, out, uri, command)
+    index = out / "index.md"
+    index.write_text("\n\n".join(sections) + "\n", encoding="utf-8")
+    size = sum(f.stat().st_size for f in out.iterdir() if f.is_file())
+    if size > MAX_REPORT_BYTES:
+        print(f"warning: report is {size / 1e6:.1f} MB (limit 5 MB)", file=sys.stderr)
+    return index
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Build the report; print where it is, or why not (exit code 1)."""
+    args = parse_args(argv)
+    try:
+        index = build(args)
+    except ReportError as exc:
+        print(f"ppps-bench report: {exc}", file=sys.stderr)
+        return 1
+    print(f"report written to {index}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
