@@ -576,7 +576,7 @@ def write_concurrency(payload: dict, out: Path) -> None:
         "",
         "Reproduce: `python experiments/bench_optimizers.py --concurrency-only "
         + " ".join(f"--conc-{k.replace('_', '-')} {v}" for k, v in cfg.items())
-        + "`",
+        + f" --out {out}`",
     ]
     out.mkdir(parents=True, exist_ok=True)
     (out / "concurrency.md").write_text("\n".join(md) + "\n")

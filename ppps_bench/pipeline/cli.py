@@ -145,6 +145,13 @@ def task(cfg: DictConfig) -> float:
         if curve is not None:
             tracker.log_series({"fit/best_fitness": curve})
         tracker.log_artifacts(art)
+        if tracker.run_id:
+            from ppps_bench.pipeline.mlflow_model import log_dataset, log_model
+
+            ds = result.dataset
+            log_dataset(tracker.client, tracker.run_id, ds, result.cell.name, f"{name}-train")
+            uri = str(tracking["uri"])
+            log_model(tracker.run_id, uri, tracker.experiment_id, result.model, ds.X_train[:5])
     (output_dir / JOB_FILE).write_text(
         json.dumps(
             {

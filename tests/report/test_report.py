@@ -183,8 +183,9 @@ def test_fig13_caption_names_models_worse_than_before(built, store):
             assert f"**{label}**" not in caption
 
 
-def test_rebuild_is_deterministic(built, store, tmp_path):
+def test_rebuild_is_deterministic(built, store, tmp_path, monkeypatch):
     out, _ = built
+    monkeypatch.chdir(store.root)  # the store's URI is written relative to the working dir
     assert cli.main(paper_args(store, tmp_path, "--sweep", store.sweep_a)) == 0
     again = tmp_path / "smoke_report"
     texts = [

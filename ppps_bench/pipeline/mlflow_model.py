@@ -1,0 +1,117 @@
+"""Each run's fitted model as an MLflow model, and its training dataset as an MLflow input.
+
+The model is logged with the pyfunc flavor around ppps-bench's own model file (the format of
+:mod:`ppps_bench.models.persistence`; a plug-in model without ``save`` is pickled): a signature
+of six pose columns ``x y z alpha beta gamma`` [mm, deg] in and six drive-error columns
+``dx1 ... dz3`` [mm] out, and an input example of training poses. So the MLflow UI lists it
+under "Logged models", and the model a user compared is the one they deploy::
+
+    model = mlflow.pyfunc.load_model(f"runs:/{run_id}/model")
+    drive_errors = model.predict(poses_frame)   # DataFrame dx1 ... dz3, mm
+
+The training split is logged with ``mlflow.log_input`` semantics: its name, the dataset's
+content hash (DESIGN.md §5) as the digest, and the cell preset as the context.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ppps_bench.axes import DRIVES, POSE_AXES
+
+try:
+    import mlflow.pyfunc
+
+    _PythonModel: Any = mlflow.pyfunc.PythonModel
+except ImportError:  # pragma: no cover - mlflow is a dependency
+    _PythonModel = object
+
+MODEL_FILE = "model.joblib"
+PICKLE_FILE = "model.pkl"
+
+
+def save_any(model: Any, folder: Path) -> Path:
+    """Save ``model`` into ``folder``: its own ``save`` if it has one, else a pickle."""
+    folder.mkdir(parents=True, exist_ok=True)
+    if callable(getattr(model, "save", None)):
+        path = folder / MODEL_FILE
+        model.save(path)
+        return path
+    import joblib
+
+    path = folder / PICKLE_FILE
+    joblib.dump(model, path)
+    return path
+
+
+def load_any(path: str | Path) -> Any:
+    """The model :func:`save_any` wrote (ppps-bench's loader checks the file's contents)."""
+    path = Path(path)
+    if path.name == PICKLE_FILE:
+        import joblib
+
+        return joblib.load(path)
+    from ppps_bench.models import load_model
+
+    return load_model(path)
+
+
+class DriveErrorModel(_PythonModel):  # type: ignore[misc]
+    """pyfunc model: a DataFrame of poses [mm, deg] -> a DataFrame of drive errors [mm]."""
+
+    def load_context(self, context: Any) -> None:
+        self.model = load_any(context.artifacts["model"])
+
+    def predict(self, context: Any, model_input: Any, params: dict | None = None) -> pd.DataFrame:
+        frame = pd.DataFrame(model_input)
+        missing = [a for a in POSE_AXES if a not in frame.columns]
+        if missing:
+            raise ValueError(f"the input needs the pose columns {list(POSE_AXES)}; missing {missing}")
+        X = frame[list(POSE_AXES)].to_numpy(dtype=float)
+        return pd.DataFrame(self.model.predict(X), columns=list(DRIVES), index=frame.index)
+
+
+def log_model(run_id: str, uri: str, experiment_id: str, model: Any, example: np.ndarray) -> str:
+    """Log ``model`` to run ``run_id`` as the MLflow model ``model``; returns its model id."""
+    import mlflow
+    from mlflow.models import Model, infer_signature
+
+    from ppps_bench import __version__
+
+    mlflow.set_tracking_uri(uri)
+    mlflow.set_experiment(experiment_id=experiment_id)  # where the logged model is created
+    poses = pd.DataFrame(example, columns=list(POSE_AXES))
+    errors = pd.DataFrame(model.predict(example), columns=list(DRIVES))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = save_any(model, Path(tmp))
+        info = Model.log(
+            artifact_path=None,
+            name="model",
+            flavor=mlflow.pyfunc,
+            run_id=run_id,
+            python_model=DriveErrorModel(),
+            artifacts={"model": str(path)},
+            signature=infer_signature(poses, errors),
+            input_example=poses,
+            pip_requirements=[f"ppps_bench=={__version__}"],
+        )
+    return str(info.model_id)
+
+
+def log_dataset(client: Any, run_id: str, dataset: Any, cell: str, name: str) -> None:
+    """Log the training split of ``dataset`` as the run's input (digest: its content hash)."""
+    import mlflow.data
+    from mlflow.entities import DatasetInput, InputTag
+    from mlflow.utils.mlflow_tags import MLFLOW_DATASET_CONTEXT
+
+    frame = pd.DataFrame(dataset.X_train, columns=[f"measured_{a}" for a in POSE_AXES])
+    for k, d in enumerate(DRIVES):
+        frame[f"delta_{d}"] = dataset.Y_train[:, k]
+    data = mlflow.data.from_pandas(frame, name=name, digest=dataset.key[:32] or None)
+    entry = DatasetInput(data._to_mlflow_entity(), [InputTag(MLFLOW_DATASET_CONTEXT, cell)])
+    client.log_inputs(run_id, datasets=[entry])
