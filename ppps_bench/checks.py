@@ -44,8 +44,16 @@ __all__ = [
     "validate",
 ]
 
+
+class IntervalNoBool(Interval):
+    """scikit-learn's :class:`Interval` that refuses booleans (``True`` is not a count)."""
+
+    def is_satisfied_by(self, val: Any) -> bool:
+        return not isinstance(val, bool | np.bool_) and super().is_satisfied_by(val)
+
+
 #: an integer >= 1 (sizes, counts, iterations)
-POSITIVE_INT = Interval(Integral, 1, None, closed="left")
+POSITIVE_INT = IntervalNoBool(Integral, 1, None, closed="left")
 #: a finite real > 0 (scales, widths, tolerances)
 POSITIVE = Interval(Real, 0, None, closed="neither")
 #: a finite real >= 0
@@ -53,7 +61,7 @@ NON_NEGATIVE = Interval(Real, 0, None, closed="left")
 #: a real in the open interval (0, 1)
 FRACTION = Interval(Real, 0, 1, closed="neither")
 #: the one meaning of a seed everywhere: an integer >= 0 (every random draw is seeded)
-SEED = Interval(Integral, 0, None, closed="left")
+SEED = IntervalNoBool(Integral, 0, None, closed="left")
 
 
 class ParameterError(InvalidParameterError):

@@ -20,7 +20,9 @@ and optionally
 The models here are scikit-learn regressors (:class:`Compensator`) with a display name
 ``label``. The generic ones (RBF, PSO-/WOA-RBF, MLP, GP, polynomial ridge, no compensation)
 accept any (n_samples, n_features) X and 1-D or 2-D targets; the physical ones (kinematic
-calibration, oracle) need poses and declare it with the tag ``input_tags.poses``.
+calibration, oracle, the hybrid of calibration and a learned residual) need poses and declare
+it with the tag ``input_tags.poses``; :class:`Guard` bounds any model's corrections and is
+generic or pose-only like the model it wraps.
 The named configs ``conf/model/*.yaml`` are the registry
 (``ppps_bench.config.conf_options("model")``).
 """
@@ -28,6 +30,8 @@ The named configs ``conf/model/*.yaml`` are the registry
 from ppps_bench.models.base import Compensator, PoseInputTags
 from ppps_bench.models.calibration import KinematicCalibration
 from ppps_bench.models.gp import GPCompensator
+from ppps_bench.models.guard import Guard
+from ppps_bench.models.hybrid import HybridCompensator
 from ppps_bench.models.metaheuristic_rbf import PSORBF, WOARBF, MetaheuristicRBF
 from ppps_bench.models.mlp import MLPCompensator
 from ppps_bench.models.persistence import load_model, save_model
@@ -40,6 +44,8 @@ __all__ = [
     "WOARBF",
     "Compensator",
     "GPCompensator",
+    "Guard",
+    "HybridCompensator",
     "KinematicCalibration",
     "MLPCompensator",
     "MetaheuristicRBF",

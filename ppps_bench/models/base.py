@@ -36,6 +36,20 @@ def check_positive_range(name: str, value: Any) -> tuple[float, float]:
     return lo, hi
 
 
+def check_nested_state(state: Mapping[str, Any], name: str) -> None:
+    """``state[name]`` is a fitted estimator, and its own fitted state passes its checks."""
+    require(state, (name,))
+    inner = state[name]
+    if not callable(getattr(inner, "predict", None)):
+        raise ValueError(f"{name} must be a fitted estimator, got {type(inner).__name__}")
+    check, get = getattr(inner, "_check_state", None), getattr(inner, "_get_state", None)
+    if callable(check) and callable(get):
+        try:
+            check(get())
+        except ValueError as exc:
+            raise ValueError(f"{name} ({type(inner).__name__}): {exc}") from None
+
+
 @dataclass(slots=True)
 class PoseInputTags(InputTags):
     """scikit-learn's input tags plus ``poses``.

@@ -13,16 +13,21 @@ benchmark shows whether learning on top helps, and by how much.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, ClassVar, Self
 
 import numpy as np
-from sklearn.base import BaseEstimator, RegressorMixin, clone
+from sklearn.base import clone
+from sklearn.utils import Tags
+from sklearn.utils._param_validation import HasMethods
 
-from ppps_bench.axes import DRIVE_WHAT, POSE_WHAT
-from ppps_bench.checks import as_batch
+from ppps_bench.models._state import require
+from ppps_bench.models.base import Compensator, check_nested_state
+from ppps_bench.models.calibration import KinematicCalibration
+from ppps_bench.models.gp import GPCompensator
 
 
-class HybridCompensator(RegressorMixin, BaseEstimator):
+class HybridCompensator(Compensator):
     """Kinematic calibration, then ``residual`` on its remaining drive error (module doc).
 
     Args:
@@ -32,23 +37,29 @@ class HybridCompensator(RegressorMixin, BaseEstimator):
             :class:`~ppps_bench.models.GPCompensator` with its defaults).
 
     Fitted: ``calibration_``, ``residual_``, ``residual_rms_`` (mm, what physics left on the
-    training split).
+    training split). Poses only (tag ``input_tags.poses``), like the calibration.
     """
 
     label: ClassVar[str] = "hybrid (calibration + learned residual)"
-    _parameter_constraints: ClassVar[dict] = {
-        "calibration": "no_validation",
-        "residual": "no_validation",
+    _parameter_constraints: ClassVar[dict[str, list[Any]]] = {
+        "calibration": [KinematicCalibration, None],
+        "residual": [HasMethods(["fit", "predict"]), None],
     }
 
     def __init__(self, calibration: Any = None, residual: Any = None) -> None:
         self.calibration = calibration
         self.residual = residual
 
-    def _parts(self) -> tuple[Any, Any]:
-        from ppps_bench.models import GPCompensator, KinematicCalibration
+    def __sklearn_tags__(self) -> Tags:
+        tags = super().__sklearn_tags__()
+        tags.input_tags.poses = True
+        tags.target_tags.single_output = False
+        return tags
 
-        calibration = KinematicCalibration() if self.calibration is None else clone(self.calibration)
+    def _parts(self) -> tuple[Any, Any]:
+        calibration = (
+            KinematicCalibration() if self.calibration is None else clone(self.calibration)
+        )
         residual = GPCompensator() if self.residual is None else clone(self.residual)
         return calibration, residual
 
@@ -59,17 +70,24 @@ class HybridCompensator(RegressorMixin, BaseEstimator):
 
     def fit(self, X: Any, Y: Any) -> Self:
         """Calibrate on ``(X, Y)``, then fit the residual model on what calibration left."""
-        Xa, _ = as_batch(X, "X (poses)", POSE_WHAT)
-        Ya, _ = as_batch(Y, "Y (drive errors)", DRIVE_WHAT)
+        self._validate_params()
+        Xa, Ya = self._validated_training_data(X, Y)
         self.calibration_, self.residual_ = self._parts()
         self.calibration_.fit(Xa, Ya)
         left = Ya - self.calibration_.predict(Xa)
         self.residual_rms_ = float(np.sqrt(np.mean(left**2)))
         self.residual_.fit(Xa, left)
-        self.n_features_in_ = Xa.shape[1]
         return self
 
     def predict(self, X: Any) -> np.ndarray:
         """``IK_ê(X) - IK_nom(X) + r_hat(X)`` (N, 6) mm."""
-        Xa, _ = as_batch(X, "X (poses)", POSE_WHAT)
+        Xa = self._validated_input(X)
         return self.calibration_.predict(Xa) + self.residual_.predict(Xa)
+
+    def _check_state(self, state: Mapping[str, Any]) -> None:
+        self._check_n_features(state)
+        require(state, ("calibration_", "residual_"))
+        if not isinstance(state["calibration_"], KinematicCalibration):
+            raise ValueError("calibration_ must be a fitted KinematicCalibration")
+        check_nested_state(state, "calibration_")
+        check_nested_state(state, "residual_")

@@ -211,10 +211,10 @@ class MetaheuristicRBF(RBFBase):
             )
         check_positive_range("width_range", self.width_range)
         try:
-            self.make_optimizer()  # unknown option names fail here, bad values at the latest
-        except ParameterError:  # when the search starts
-            raise
-        except TypeError as exc:
+            self.make_optimizer()  # the optimizer checks its options on construction
+        except ParameterError as exc:
+            raise exc.within(type(self).__name__, "optimizer_options") from None
+        except TypeError as exc:  # an option the optimizer does not have
             raise ValueError(
                 f"optimizer_options={self.optimizer_options!r} do not fit "
                 f"{self.optimizer_class.__name__}: {exc}"

@@ -28,8 +28,8 @@ class NoCompensation(Compensator):
     def __sklearn_tags__(self) -> Tags:
         tags = super().__sklearn_tags__()
         tags.requires_fit = False
-        assert tags.regressor_tags is not None
-        tags.regressor_tags.poor_score = True  # it predicts zero on purpose
+        if tags.regressor_tags is not None:
+            tags.regressor_tags.poor_score = True  # it predicts zero on purpose
         return tags
 
     def fit(self, X: Any, Y: Any) -> Self:
@@ -77,17 +77,19 @@ class Oracle(Compensator):
         tags.requires_fit = False
         return tags
 
-    def fit(self, X: Any, Y: Any) -> Self:
-        self._validate_params()
+    def _check_parameter_values(self) -> None:
         if self.cell is None:
             raise ValueError("Oracle needs the simulated cell: Oracle(cell=...)")
+
+    def fit(self, X: Any, Y: Any) -> Self:
+        self._validate_params()
+        self._check_parameter_values()
         self._validated_training_data(X, Y)
         return self
 
     def predict(self, X: Any) -> np.ndarray:
         Xa = self._validated_input(X)
-        if self.cell is None:
-            raise ValueError("Oracle needs the simulated cell: Oracle(cell=...)")
+        self._check_parameter_values()
         return self.cell.drive_error(Xa)
 
     def _check_state(self, state: Mapping[str, Any]) -> None:

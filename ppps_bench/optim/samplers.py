@@ -140,7 +140,8 @@ class PopulationSampler(BaseSampler):
     """Base of :class:`WOASampler` and :class:`PSOSampler` (see the module doc).
 
     Subclasses name the optimizer class and the constructor arguments forwarded to it.
-    ``fallback_counts[reason]`` counts the parameters this instance sampled independently.
+    ``fallback_counts[reason]`` counts the parameters this instance sampled independently,
+    ``restarts`` the new runs it started after a search-space change.
     """
 
     _optimizer_cls: ClassVar[type[PopulationOptimizer]]
@@ -591,7 +592,8 @@ class WOASampler(PopulationSampler):
 
     Args:
         population_size, max_iter, variant, b: as for :class:`~ppps_bench.optim.WOA`;
-            ``max_iter`` is the schedule length in generations (about ``n_trials / pop``).
+            the schedules end after ``max_iter * population_size`` evaluated trials (set
+            ``max_iter`` to about ``n_trials / population_size``).
         seed: seed of the optimizer and of the default independent sampler (int >= 0 or None).
         search_space: fixed search space, or None to infer it from the completed trials.
         independent_sampler: sampler of the fallbacks (default ``RandomSampler(seed)``).

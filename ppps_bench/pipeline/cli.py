@@ -24,6 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ppps_bench.config import CONF_PATH, CONFIG_NAME, HYDRA_WHITELIST
 from ppps_bench.kinematics import WorkspaceWarning
+from ppps_bench.measurements import MeasuredDatasetSpec
 from ppps_bench.pipeline.experiment import (
     Components,
     ConfigError,
@@ -40,6 +41,7 @@ from ppps_bench.pipeline.terminal import (
     job_line,
     metrics_text,
     one_line_warnings,
+    print_measured,
     print_result,
     progress_context,
 )
@@ -76,7 +78,9 @@ def run_identity(cfg: DictConfig, components: Components) -> tuple[str, dict[str
     model = str(choices.get("model") or type(components.model).__name__)
     inner = getattr(components.model, "model", components.model)  # the guarded model
     trial = os.environ.get(TRIAL_ENV)
-    name = f"{model}-{components.cell_spec.name}-s{cfg.seed}" + (f"-t{trial}" if trial else "")
+    measured = isinstance(components.dataset_spec, MeasuredDatasetSpec)
+    cell = "measured" if measured else components.cell_spec.name
+    name = f"{model}-{cell}-s{cfg.seed}" + (f"-t{trial}" if trial else "")
     tags = {
         "experiment": str(cfg.name),
         "model": type(inner).__name__,
@@ -84,12 +88,14 @@ def run_identity(cfg: DictConfig, components: Components) -> tuple[str, dict[str
         "model_label": str(getattr(inner, "label", type(inner).__name__))
         + (f" + guard {components.model.mode}" if inner is not components.model else ""),
         "guard": str(getattr(components.model, "mode", "off")),
-        "cell": components.cell_spec.name,
+        "cell": cell,
         "seed": str(cfg.seed),
         "trajectory": components.trajectory_spec.kind,
     }
     if trial is not None:
         tags |= {"optuna.trial_number": trial, "optuna.study_name": os.environ.get(STUDY_ENV, "")}
+    if measured:
+        tags["dataset_file"] = Path(components.dataset_spec.path).name
     tags |= git_info()
     tags |= {str(k): str(v) for k, v in (cfg.get("tags") or {}).items()}
     return name, tags
@@ -149,7 +155,7 @@ def task(cfg: DictConfig) -> float:
             from ppps_bench.pipeline.mlflow_model import log_dataset, log_model
 
             ds = result.dataset
-            log_dataset(tracker.client, tracker.run_id, ds, result.cell.name, f"{name}-train")
+            log_dataset(tracker.client, tracker.run_id, ds, tags["cell"], f"{name}-train")
             uri = str(tracking["uri"])
             log_model(tracker.run_id, uri, tracker.experiment_id, result.model, ds.X_train[:5])
     (output_dir / JOB_FILE).write_text(
@@ -172,10 +178,13 @@ def task(cfg: DictConfig) -> float:
         )
     else:
         title = (
-            f"{cfg.name}: model {type(result.model).__name__}, cell {result.cell.name}, "
-            f"seed {cfg.seed}, fit {result.fit_seconds:.2f} s"
+            f"{cfg.name}: model {tags['model_label']}, cell {tags['cell']}, seed {cfg.seed}, "
+            f"fit {result.fit_seconds:.2f} s"
         )
-        print_result(out, title, metrics)
+        if result.cell is None:
+            print_measured(out, title, metrics)
+        else:
+            print_result(out, title, metrics)
         if tracker.run_id:
             uri = str(tracking["uri"])
             where = (

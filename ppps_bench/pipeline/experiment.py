@@ -22,22 +22,36 @@ from omegaconf import DictConfig, OmegaConf
 from ppps_bench.checks import SEED, ParameterError, check_params
 from ppps_bench.config import build
 from ppps_bench.kinematics import Mechanism, TrajectorySpec, WorkspaceError, WorkspaceWarning
+from ppps_bench.measurements import MeasuredDatasetSpec
 from ppps_bench.models import Oracle
 from ppps_bench.models.guard import Guard
-from ppps_bench.pipeline.validation import cross_validate, validation_metric_names
+from ppps_bench.pipeline.validation import (
+    cross_validate,
+    out_of_fold,
+    validation_metric_names,
+    validation_metrics,
+)
 from ppps_bench.seeding import rng_for
 from ppps_bench.simulation import Cell, CellSpec, Dataset, DatasetSpec, build_dataset
 from ppps_bench.simulation.noise_floor import noise_floor
-from ppps_bench.simulation.scoring import Score, evaluate_compensation, metric_names
+from ppps_bench.simulation.scoring import (
+    Score,
+    evaluate_compensation,
+    metric_names,
+    prediction_metrics,
+)
+from ppps_bench.simulation.tracker import LaserTracker
 
-#: the config nodes built into objects, in build order, with the class each must produce
-COMPONENTS: dict[str, type | None] = {
-    "mechanism": Mechanism,
-    "cell": CellSpec,
-    "dataset": DatasetSpec,
-    "trajectory": TrajectorySpec,
+#: the config nodes built into objects, in build order, with the class(es) each must produce
+COMPONENTS: dict[str, tuple[type, ...] | None] = {
+    "mechanism": (Mechanism,),
+    "cell": (CellSpec,),
+    "dataset": (DatasetSpec, MeasuredDatasetSpec),
+    "trajectory": (TrajectorySpec,),
     "model": None,  # any estimator with fit(X, Y) / predict(X): the plug-in protocol
 }
+#: cross-validation folds of a measured dataset when validation.folds is 0: its only score
+MEASURED_FOLDS = 5
 
 
 class ConfigError(ValueError):
@@ -62,7 +76,7 @@ class Components:
 
 @dataclass
 class Result:
-    cell: Cell
+    cell: Cell | None  # None for a measured dataset: there is no simulated truth
     dataset: Dataset
     trajectory: np.ndarray
     model: Any
@@ -170,23 +184,31 @@ def build_components(cfg: DictConfig) -> Components:
     except ParameterError as exc:
         raise ConfigError("seed", f"seed{exc.describe()}") from None
     parts: dict[str, Any] = {}
-    for key, cls in COMPONENTS.items():
+    for key, classes in COMPONENTS.items():
         parts[key] = _build(cfg, key)
-        if cls is not None and not isinstance(parts[key], cls):
+        if classes is not None and not isinstance(parts[key], classes):
+            names = " or ".join(c.__name__ for c in classes)
             raise ConfigError(
-                f"{key}._target_", f"{key}._target_ must build a {cls.__name__}, got {parts[key]!r}"
+                f"{key}._target_", f"{key}._target_ must build a {names}, got {parts[key]!r}"
             )
     parts["model"] = guarded(parts["model"], cfg.get("guard") or {"mode": "off"})
-    check_model(parts["model"], parts["dataset"].n_train)
+    spec = parts["dataset"]
+    if isinstance(spec, MeasuredDatasetSpec):  # the file is read and checked here, before work
+        try:
+            n_train = spec.train_size(spec.load(parts["mechanism"]).n)
+        except ParameterError as exc:
+            raise parameter_error("dataset", exc) from None
+    else:
+        n_train = spec.n_train
+    check_model(parts["model"], n_train)
     folds = OmegaConf.select(cfg, "validation.folds", default=0)
     if not isinstance(folds, int) or isinstance(folds, bool) or folds == 1 or folds < 0:
         raise ConfigError(
             "validation.folds", f"validation.folds must be 0 (off) or an int >= 2, got {folds!r}"
         )
-    if folds > parts["dataset"].n_train:
+    if folds > n_train:
         raise ConfigError(
-            "validation.folds",
-            f"validation.folds={folds} exceeds dataset.n_train={parts['dataset'].n_train}",
+            "validation.folds", f"validation.folds={folds} exceeds dataset.n_train={n_train}"
         )
     metric = cfg.get("optimized_metric")
     names = logged_metric_names(folds > 0)
@@ -219,13 +241,17 @@ def build_components(cfg: DictConfig) -> Components:
 def run(
     cfg: DictConfig, components: Components, reporter: AbstractContextManager[Any] | None = None
 ) -> Result:
-    """Simulate, measure, fit (with ``reporter`` as the progress context), compensate, score."""
+    """Simulate and measure (or read the measurements), fit (with ``reporter`` as the progress
+    context), compensate, score: on the simulated truth, or by cross-validation only."""
     seed = int(cfg.seed)
     mech = components.mechanism
-    cell = components.cell_spec.build(seed, mech)
     trajectory = components.trajectory
+    spec = components.dataset_spec
+    if isinstance(spec, MeasuredDatasetSpec):
+        return run_measured(cfg, components, spec.build(mech, seed), reporter)
+    cell = components.cell_spec.build(seed, mech)
     cache = cfg.paths.get("cache_dir")
-    dataset = build_dataset(cell, components.dataset_spec, seed, trajectory, cache)
+    dataset = build_dataset(cell, spec, seed, trajectory, cache)
     model = components.model
     if isinstance(model, Oracle):
         model.set_params(cell=cell)  # the one reference allowed to read the simulated truth
@@ -249,6 +275,45 @@ def run(
     if folds:
         score.metrics |= cross_validate(model, dataset.X_train, dataset.Y_train, folds, seed, mech)
     return Result(cell, dataset, trajectory, model, score, fit_seconds)
+
+
+def run_measured(
+    cfg: DictConfig,
+    components: Components,
+    dataset: Dataset,
+    reporter: AbstractContextManager[Any] | None = None,
+) -> Result:
+    """A measured dataset has no truth: it is scored by K-fold cross-validation on its training
+    split (``validation/*``), the deviation on its test split against the measured targets
+    (``prediction/eps_*``) and, with ``dataset.tracker_sigma_mm``, the noise floor."""
+    seed, mech, model = int(cfg.seed), components.mechanism, components.model
+    if isinstance(model, Oracle):
+        raise ConfigError(
+            "model", "model=oracle needs a simulated cell: a measured file has no truth"
+        )
+    t0 = time.perf_counter()
+    with reporter if reporter is not None else nullcontext():
+        model.fit(dataset.X_train, dataset.Y_train)
+    fit_seconds = time.perf_counter() - t0
+    test_predicted = np.asarray(model.predict(dataset.X_test), dtype=float)
+    metrics, eps = prediction_metrics(test_predicted, dataset.Y_test)
+    metrics["fit_seconds"] = fit_seconds
+    folds = int(OmegaConf.select(cfg, "validation.folds", default=0)) or MEASURED_FOLDS
+    residual = out_of_fold(model, dataset.X_train, dataset.Y_train, folds, seed) - dataset.Y_train
+    metrics |= validation_metrics(residual, dataset.X_train, mech)
+    sigma = components.dataset_spec.tracker_sigma_mm
+    trajectory = components.trajectory
+    if sigma:
+        tracker = LaserTracker(mpe_um=2000.0 * sigma, mpe_um_per_m=0.0)
+        cell = Cell(mech.nominal, mech.nominal, tracker, name="measured")
+        metrics |= floor_metrics(cell, dataset, trajectory, seed)
+    if isinstance(model, Guard):
+        clipped, outside = model.flags(trajectory)
+        metrics["guard/fraction_clipped"] = float(clipped.mean())
+        metrics["guard/fraction_outside_box"] = float(outside.mean())
+    dataset.meta["cv_residual"] = residual
+    score = Score(metrics, trajectory, None, None, model.predict(trajectory), eps, test_predicted)
+    return Result(None, dataset, trajectory, model, score, fit_seconds)
 
 
 #: Monte Carlo draws of the noise floor per run (standard error ~1 % of the floor)

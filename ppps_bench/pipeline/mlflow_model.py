@@ -16,6 +16,7 @@ content hash (DESIGN.md §5) as the digest, and the cell preset as the context.
 from __future__ import annotations
 
 import tempfile
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -23,55 +24,28 @@ import numpy as np
 import pandas as pd
 
 from ppps_bench.axes import DRIVES, POSE_AXES
+from ppps_bench.pipeline.outputs import load_any, save_any
 
-try:
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", UserWarning)
     import mlflow.pyfunc
 
-    _PythonModel: Any = mlflow.pyfunc.PythonModel
-except ImportError:  # pragma: no cover - mlflow is a dependency
-    _PythonModel = object
 
-MODEL_FILE = "model.joblib"
-PICKLE_FILE = "model.pkl"
-
-
-def save_any(model: Any, folder: Path) -> Path:
-    """Save ``model`` into ``folder``: its own ``save`` if it has one, else a pickle."""
-    folder.mkdir(parents=True, exist_ok=True)
-    if callable(getattr(model, "save", None)):
-        path = folder / MODEL_FILE
-        model.save(path)
-        return path
-    import joblib
-
-    path = folder / PICKLE_FILE
-    joblib.dump(model, path)
-    return path
-
-
-def load_any(path: str | Path) -> Any:
-    """The model :func:`save_any` wrote (ppps-bench's loader checks the file's contents)."""
-    path = Path(path)
-    if path.name == PICKLE_FILE:
-        import joblib
-
-        return joblib.load(path)
-    from ppps_bench.models import load_model
-
-    return load_model(path)
-
-
-class DriveErrorModel(_PythonModel):  # type: ignore[misc]
+class DriveErrorModel(mlflow.pyfunc.PythonModel):
     """pyfunc model: a DataFrame of poses [mm, deg] -> a DataFrame of drive errors [mm]."""
 
     def load_context(self, context: Any) -> None:
         self.model = load_any(context.artifacts["model"])
 
-    def predict(self, context: Any, model_input: Any, params: dict | None = None) -> pd.DataFrame:
+    def predict(
+        self, context: Any, model_input: pd.DataFrame, params: dict | None = None
+    ) -> pd.DataFrame:
         frame = pd.DataFrame(model_input)
         missing = [a for a in POSE_AXES if a not in frame.columns]
         if missing:
-            raise ValueError(f"the input needs the pose columns {list(POSE_AXES)}; missing {missing}")
+            raise ValueError(
+                f"the input needs the pose columns {list(POSE_AXES)}; missing {missing}"
+            )
         X = frame[list(POSE_AXES)].to_numpy(dtype=float)
         return pd.DataFrame(self.model.predict(X), columns=list(DRIVES), index=frame.index)
 

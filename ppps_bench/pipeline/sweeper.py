@@ -42,12 +42,12 @@ from hydra.utils import execution_whitelist, instantiate
 from omegaconf import DictConfig, OmegaConf
 from optuna.trial import TrialState
 
+from ppps_bench.optim import CANCELLED_ATTR
 from ppps_bench.pipeline.secrets import redact
 from ppps_bench.pipeline.tracking import sqlite_lock
 
 #: the sampler targets a sweep config may build
 SAMPLER_TARGETS = ("optuna.samplers.*", "hydra_plugins.hydra_optuna_sweeper.*", "ppps_bench.*")
-CANCELLED = "ppps_bench:cancelled"
 #: environment variables through which a job learns its trial (read by the CLI's task)
 TRIAL_ENV = "PPPS_BENCH_TRIAL_NUMBER"
 STUDY_ENV = "PPPS_BENCH_STUDY_NAME"
@@ -237,7 +237,7 @@ class StudySweeper(Sweeper):
                 if allowed(study, trial.number, self.n_trials):
                     runnable.append(trial)
                 else:
-                    study._storage.set_trial_system_attr(trial._trial_id, CANCELLED, True)
+                    study._storage.set_trial_system_attr(trial._trial_id, CANCELLED_ATTR, True)
                     study.tell(trial, state=TrialState.FAIL)
             if not runnable:
                 continue

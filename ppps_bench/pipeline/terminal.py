@@ -14,7 +14,7 @@ from rich.console import Console
 from rich.table import Table
 
 from ppps_bench import paper
-from ppps_bench.axes import POSE_AXES
+from ppps_bench.axes import DRIVES, POSE_AXES
 from ppps_bench.pipeline.secrets import redact
 from ppps_bench.progress import reporting
 
@@ -114,6 +114,32 @@ def print_result(out: Console, title: str, metrics: Mapping[str, float]) -> None
         "tiny error before dominates it)",
         soft_wrap=True,
     )
+
+
+def print_measured(out: Console, title: str, metrics: Mapping[str, float]) -> None:
+    """A measured dataset's scores: cross-validated drive RMS, its pose residual, the floor."""
+    table = Table(title=title)
+    table.add_column("drive")
+    table.add_column("CV RMS [mm]", justify="right")
+    table.add_column("test mean |ε| [mm]", justify="right")
+    for d in DRIVES:
+        table.add_row(
+            d,
+            f"{metrics[f'validation/rmse_{d}_mm']:.4g}",
+            f"{metrics[f'prediction/eps_mean_{d}']:.4g}",
+        )
+    out.print(table)
+    out.print(
+        f"cross-validated drive RMS {metrics['validation/rmse_drive_mm']:.4g} mm; as a pose "
+        f"residual (Jq^-1): {metrics['validation/rmse_position_mm']:.4g} mm position RMS",
+        soft_wrap=True,
+    )
+    if "floor/mean_position_error_mm" in metrics:
+        out.print(
+            f"noise floor on the trajectory: {metrics['floor/mean_position_error_mm']:.4g} mm "
+            "mean position error (what an ideal estimator of the structural errors would leave)",
+            soft_wrap=True,
+        )
 
 
 def job_line(job: str, what: str) -> str:

@@ -211,6 +211,23 @@ class LearningCurves:
         )
 
 
+def floor_curve(runs: Sequence[RunRecord]) -> pd.Series:
+    """Per ``n_train``, the median over seeds of the logged noise floor (per seed the median
+    over its runs, which share the training poses); only positive floors, empty if none."""
+    floor = {}
+    for n_train in sorted({r.n_train for r in runs}):
+        mine = [r for r in runs if r.n_train == n_train]
+        per_seed = [
+            float(np.median(v[np.isfinite(v) & (v > 0)]))
+            for v in (metric_values([r for r in mine if r.seed == s], FLOOR_METRIC)
+                      for s in sorted({r.seed for r in mine}))
+            if np.any(np.isfinite(v) & (v > 0))
+        ]  # fmt: skip
+        if per_seed:
+            floor[n_train] = float(np.median(per_seed))
+    return pd.Series(floor, dtype=float)
+
+
 def learning_curves(selection: Selection) -> LearningCurves:
     """Median [IQR] over seeds of the ranking metric per ``n_train``, per cell and model."""
     curves: dict[str, dict[str, pd.DataFrame]] = {}
@@ -232,13 +249,7 @@ def learning_curves(selection: Selection) -> LearningCurves:
                     "seeds": int(np.isfinite(values).sum()),
                 }
             curves[cell][label] = pd.DataFrame.from_dict(rows, orient="index")
-        floor = {}
-        for n_train in sorted({r.n_train for r in runs}):
-            values = metric_values([r for r in runs if r.n_train == n_train], FLOOR_METRIC)
-            values = values[np.isfinite(values) & (values > 0)]
-            if values.size:
-                floor[n_train] = float(np.median(values))
-        floors[cell] = pd.Series(floor, dtype=float)
+        floors[cell] = floor_curve(runs)
     grid = tuple(sorted({r.n_train for r in selection.runs}))
     return LearningCurves(curves, floors, configs, grid)
 
@@ -262,7 +273,7 @@ def learning_curve_section(
     header, rows = thresholds_table(needed, largest)
     floors = [c for c, f in curves.floors.items() if len(f)]
     floor_text = (
-        "dashed: the median over runs of the logged noise floor per n_train"
+        "dashed: the median over seeds of the logged noise floor per n_train"
         + (f" (cells {', '.join(f'`{c}`' for c in floors)})" if floors else "")
         if floors
         else "no run logged a positive noise floor, so none is drawn"

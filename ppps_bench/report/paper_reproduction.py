@@ -120,9 +120,11 @@ def presets(selection: Selection) -> list[Preset]:
 
 
 # ---------------------------------------------------------------- Eq. 20
-def eq20_limits(mech: Mechanism, n: int = 600) -> dict[str, Any]:
-    """Eq. 20 sampled at ``n`` instants against Table 1's limits: poses outside, and per joint
-    axis the poses whose travel is exceeded, the peak |reading| and the limit."""
+def eq20_limits(mech: Mechanism, n: int | None = None) -> dict[str, Any]:
+    """Eq. 20 sampled at ``n`` instants (default: the paper's 600) against Table 1's limits:
+    poses outside, and per joint axis the poses whose travel is exceeded, the peak |reading|
+    and the limit."""
+    n = n or int(paper.PAPER_DATASET["n_trajectory"])
     poses = paper_eq20(n=n)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the warning is what is counted here

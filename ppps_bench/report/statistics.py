@@ -111,7 +111,9 @@ def friedman(frame: pd.DataFrame) -> Friedman | None:
         return None
     from scipy.stats import friedmanchisquare
 
-    result = friedmanchisquare(*(frame[c].to_numpy() for c in frame.columns))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # every seed tied: NaN, reported as such
+        result = friedmanchisquare(*(frame[c].to_numpy() for c in frame.columns))
     return Friedman(float(result.statistic), float(result.pvalue), n, k)
 
 

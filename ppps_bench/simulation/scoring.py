@@ -18,8 +18,8 @@ class Score:
 
     metrics: dict[str, float]
     targets: np.ndarray  # (N, 6) trajectory, mm / deg
-    before: np.ndarray  # (N, 6) reached - target without compensation
-    after: np.ndarray  # (N, 6) reached - target with compensation
+    before: np.ndarray | None  # (N, 6) reached - target without compensation (needs a truth)
+    after: np.ndarray | None  # (N, 6) reached - target with compensation (needs a truth)
     predicted: np.ndarray  # (N, 6) drive corrections commanded on the trajectory, mm
     eps: np.ndarray | None = None  # (N_test, 6) |Δd_hat - Δd| on the test split, mm
     test_predicted: np.ndarray | None = None  # (N_test, 6) Δd_hat on the test split, mm

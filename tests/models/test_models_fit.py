@@ -19,6 +19,8 @@ from ppps_bench.models import (
     WOARBF,
     Compensator,
     GPCompensator,
+    Guard,
+    HybridCompensator,
     KinematicCalibration,
     MLPCompensator,
     NoCompensation,
@@ -50,7 +52,26 @@ CASES = {
     "linear": (lambda s: PolynomialRidge(degree=1, alpha=0.0), 1e-3, False),
     "poly2": (lambda s: PolynomialRidge(degree=2), 1e-6, False),
     "calibration": (lambda s: KinematicCalibration(), 1e-12, False),
+    "guard_clip": (lambda s: Guard(PolynomialRidge(degree=2)), 1e-6, False),
+    "guard_project": (
+        lambda s: Guard(WOARBF(n_centers=8, random_state=s, **FAST), mode="project"),
+        1e-2,
+        True,
+    ),
+    "hybrid": (
+        lambda s: HybridCompensator(KinematicCalibration(), PolynomialRidge(degree=1)),
+        1e-12,
+        False,
+    ),
 }
+
+
+def plain(params):
+    """``get_params`` values with nested estimators as (class, their own params): comparable."""
+    return {
+        k: (type(v), plain(v.get_params(deep=False))) if hasattr(v, "get_params") else v
+        for k, v in params.items()
+    }
 
 
 @pytest.fixture(scope="module")
@@ -104,11 +125,11 @@ def test_other_seed_other_predictions(name, data, fitted):
 @pytest.mark.parametrize("name", CASES)
 def test_params_round_trip_and_clone(name, fitted):
     model = fitted[name]
-    params = model.get_params()
+    params = model.get_params(deep=False)
     rebuilt = type(model)(**params)
-    assert rebuilt.get_params() == params
+    assert plain(rebuilt.get_params(deep=False)) == plain(params)
     fresh = clone(model)
-    assert fresh.get_params() == params
+    assert plain(fresh.get_params(deep=False)) == plain(params)
     assert not hasattr(fresh, "n_features_in_")
     with pytest.raises(Exception, match="not fitted"):
         fresh.predict(np.zeros((2, 6)) + [0, 0, 1055, 0, 0, 0])
@@ -121,7 +142,7 @@ def test_save_load_predicts_identically(name, data, fitted, tmp_path):
     path = model.save(tmp_path / f"{name}.joblib")
     for loaded in (type(model).load(path), load_model(path)):
         assert type(loaded) is type(model)
-        assert loaded.get_params() == model.get_params()
+        assert plain(loaded.get_params(deep=False)) == plain(model.get_params(deep=False))
         np.testing.assert_array_equal(loaded.predict(Xte), model.predict(Xte))
 
 

@@ -13,6 +13,8 @@ from synthetic import synthetic_dataset
 from ppps_bench.models import (
     WOARBF,
     GPCompensator,
+    Guard,
+    HybridCompensator,
     KinematicCalibration,
     MLPCompensator,
     NoCompensation,
@@ -47,6 +49,8 @@ def saved(data, tmp_path_factory):
         "poly": PolynomialRidge(),
         "calibration": KinematicCalibration(max_nfev=5),
         "none": NoCompensation(),
+        "guard": Guard(PolynomialRidge(), mode="project"),
+        "hybrid": HybridCompensator(KinematicCalibration(max_nfev=5), RBFNetwork(4, n_init=1)),
     }
     folder = tmp_path_factory.mktemp("saved")
     with warnings.catch_warnings():
@@ -159,6 +163,8 @@ WRONG_SHAPES = [
     ("calibration", "errors_"),
     ("calibration", "basis_"),
     ("mlp", "loss_curve_"),
+    ("guard", "box_low_"),
+    ("guard", "target_high_"),
 ]
 
 
@@ -271,7 +277,36 @@ def test_mlp_state_dict_is_checked_against_the_declared_network(saved, tmp_path)
     refuses(rewrite(saved["mlp"], tmp_path / "e.joblib", no_network), "missing.*module_state_dict")
 
 
-@pytest.mark.parametrize("name", ["rbf", "mlp", "gp", "poly", "calibration", "none"])
+def test_wrapped_models_are_checked_too(saved, tmp_path):
+    # the parts of a guard or a hybrid are checked by their own classes
+    def damaged_inner(attr, inner):
+        def edit(p):
+            part = p["state"][attr]
+            setattr(part, inner, getattr(part, inner)[:-1])
+
+        return edit
+
+    refuses(
+        rewrite(saved["guard"], tmp_path / "a.joblib", damaged_inner("model_", "coef_")),
+        r"model_ \(PolynomialRidge\): coef_ has shape",
+    )
+    refuses(
+        rewrite(saved["hybrid"], tmp_path / "b.joblib", damaged_inner("residual_", "weights_")),
+        r"residual_ \(RBFNetwork\): weights_ has shape",
+    )
+    refuses(
+        rewrite(saved["hybrid"], tmp_path / "c.joblib", damaged_inner("calibration_", "basis_")),
+        r"calibration_ \(KinematicCalibration\): basis_ has shape",
+    )
+    refuses(
+        rewrite(saved["guard"], tmp_path / "d.joblib", lambda p: p["state"].update(model_=3)),
+        "model_ must be a fitted estimator",
+    )
+
+
+@pytest.mark.parametrize(
+    "name", ["rbf", "mlp", "gp", "poly", "calibration", "none", "guard", "hybrid"]
+)
 def test_an_unfitted_model_saves_and_loads(name, saved, tmp_path):
     model = type(load_model(saved[name]))()
     loaded = load_model(model.save(tmp_path / "unfitted.joblib"))

@@ -1,9 +1,9 @@
 """The scikit-learn contract: every model passes scikit-learn's estimator checks.
 
-The generic regressors pass all of them. The pose models (kinematic calibration, oracle)
-declare ``input_tags.poses`` and fail, by design, exactly the checks that fit them on other
-shapes; ``xfail_strict`` makes a listed check that starts passing fail too. Settings are small
-so that the whole suite runs in seconds.
+The generic regressors (and the guard around one) pass all of them. The pose models
+(kinematic calibration, oracle, hybrid) declare ``input_tags.poses`` and fail, by design,
+exactly the checks that fit them on other shapes; ``xfail_strict`` makes a listed check that
+starts passing fail too. Settings are small so that the whole suite runs in seconds.
 """
 
 import re
@@ -19,6 +19,8 @@ from ppps_bench.models import (
     PSORBF,
     WOARBF,
     GPCompensator,
+    Guard,
+    HybridCompensator,
     KinematicCalibration,
     MLPCompensator,
     NoCompensation,
@@ -37,11 +39,14 @@ ESTIMATORS = [
     WOARBF(n_centers=5, width="global", fitness="validation", **SMALL),
     PSORBF(n_centers=5, **SMALL),
     MLPCompensator(hidden_layers=[8], max_epochs=50),
-    GPCompensator(max_opt_iter=20),
+    GPCompensator(max_opt_iter=5),
     PolynomialRidge(),
     NoCompensation(),
+    Guard(RBFNetwork(n_centers=10, sigma=5.0, n_init=1)),
+    Guard(PolynomialRidge(), mode="project"),
     KinematicCalibration(),
     Oracle(cell=make_cell("paper", 0)),
+    HybridCompensator(KinematicCalibration(max_nfev=5), PolynomialRidge(degree=1)),
 ]
 
 POSES_ONLY = (

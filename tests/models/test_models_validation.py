@@ -10,6 +10,8 @@ from ppps_bench.models import (
     PSORBF,
     WOARBF,
     GPCompensator,
+    Guard,
+    HybridCompensator,
     KinematicCalibration,
     MLPCompensator,
     NoCompensation,
@@ -30,8 +32,14 @@ GENERIC = [
     GPCompensator(max_opt_iter=5),
     PolynomialRidge(),
     NoCompensation(),
+    Guard(RBFNetwork(n_centers=4), mode="project"),
 ]
-POSE_ONLY = [KinematicCalibration(), Oracle(cell=make_cell("paper", 0))]
+POSE_ONLY = [
+    KinematicCalibration(),
+    Oracle(cell=make_cell("paper", 0)),
+    HybridCompensator(KinematicCalibration(max_nfev=5), PolynomialRidge(degree=1)),
+    Guard(KinematicCalibration(max_nfev=5)),
+]
 
 
 def ids(models):
@@ -105,6 +113,16 @@ def test_oracle_needs_its_cell(xy):
         Oracle().fit(*xy)
 
 
+def test_wrappers_need_what_their_parts_need(xy):
+    X, Y = xy
+    guard = Guard(WOARBF(n_centers=9, fitness="validation", **FAST))
+    assert guard.required_samples() == guard.model.required_samples() > 9
+    hybrid = HybridCompensator(residual=RBFNetwork(n_centers=12, n_init=1))
+    assert hybrid.required_samples() == 12
+    assert fits(hybrid.set_params(calibration=KinematicCalibration(max_nfev=3)), X, Y, 12)
+    assert not fits(hybrid, X, Y, 11)
+
+
 #: (class, bad parameters, the name the error must carry, declared: a single-parameter
 #: constraint that the pipeline's check_params sees before any fit)
 BAD = [
@@ -122,7 +140,7 @@ BAD = [
     (WOARBF, {"tol": -1.0}, "tol", True),
     (WOARBF, {"width_range": (2.0, 1.0)}, "width_range", False),
     (WOARBF, {"width_range": 3.0}, "width_range", True),
-    (WOARBF, {"optimizer_options": {"variant": "bogus"}}, "variant", False),
+    (WOARBF, {"optimizer_options": {"variant": "bogus"}}, r"optimizer_options\.variant", False),
     (WOARBF, {"optimizer_options": {"no_such_option": 1}}, "optimizer_options", False),
     (WOARBF, {"optimizer_options": "fast"}, "optimizer_options", True),
     (PSORBF, {"max_iter": 0}, "max_iter", True),
@@ -144,10 +162,18 @@ BAD = [
     (KinematicCalibration, {"tol": 0.0}, "tol", True),
     (KinematicCalibration, {"mechanism": "paper"}, "mechanism", True),
     (Oracle, {"cell": "paper"}, "cell", True),
+    (Guard, {"mode": "both"}, "mode", True),
+    (Guard, {"margin": -0.1}, "margin", True),
+    (Guard, {"model": "woa_rbf"}, "model", True),
+    (Guard, {"model": None}, "model", False),
+    (HybridCompensator, {"calibration": PolynomialRidge()}, "calibration", True),
+    (HybridCompensator, {"residual": 3}, "residual", True),
 ]
 
 
 def base_params(cls):
+    if cls is Guard:
+        return {"model": PolynomialRidge()}
     base = dict(FAST) if cls in (WOARBF, PSORBF) else {}
     if cls in (RBFNetwork, WOARBF, PSORBF):
         base["n_centers"] = 4

@@ -69,3 +69,11 @@ def store(tmp_path_factory) -> Store:
     (a, parent_a), (b, parent_b) = _parents(uri, "benchmark")
     ((lc, _),) = _parents(uri, "learning_curve")
     return Store(root, uri, a, b, parent_a, parent_b, lc)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests that need the CLI store (about 90 s to make) are ``slow``."""
+    here = Path(__file__).parent
+    for item in items:
+        if "store" in getattr(item, "fixturenames", ()) and here in Path(item.path).parents:
+            item.add_marker(pytest.mark.slow)

@@ -77,6 +77,7 @@ def test_critical_difference_matches_demsars_table(k):
 
 
 def test_nemenyi_pvalues_agree_with_the_critical_difference():
+    verdicts = set()
     for seed in range(5):
         frame = design(seed, n=12, k=6, shift=0.6)
         n, k = frame.shape
@@ -92,6 +93,8 @@ def test_nemenyi_pvalues_agree_with_the_critical_difference():
                 q = diff / np.sqrt(k * (k + 1) / (6 * n)) * np.sqrt(2)
                 assert p.loc[a, b] == pytest.approx(stats.studentized_range.sf(q, k, np.inf))
                 assert (p.loc[a, b] < 0.05) == (diff > cd)
+                verdicts.add(bool(diff > cd))
+    assert verdicts == {True, False}  # both sides of the CD were checked
 
 
 def test_wilcoxon_vs_best_is_scipys_with_holm():

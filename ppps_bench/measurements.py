@@ -1,0 +1,256 @@
+"""Real measurements in: the measured-data file format and its loader (DESIGN.md §5, §9).
+
+A measurement campaign is a CSV file (or Parquet, with pyarrow installed), one row per pose:
+
+==========================================  =================================================
+column                                      meaning
+==========================================  =================================================
+``dx1 dy1 dy2 dz1 dz2 dz3``                 commanded drive readings, mm from home
+``x y z alpha beta gamma``                  the pose the tracker measured, mm and degrees
+``timestamp`` (optional)                    seconds (any origin)
+``temperature_c`` (optional)                ambient or structure temperature, °C
+``target_id`` (optional)                    a label of the measured target or series
+==========================================  =================================================
+
+``dataset=measured dataset.path=FILE`` builds the same :class:`~ppps_bench.simulation.Dataset`
+the pipeline learns from: the target ``Δd = q - IK_nom(P~)`` (DESIGN.md §5), then the seeded
+train/test split. A bad file is refused before any fit, naming its line and column: missing
+or unknown columns, NaN, ragged rows, duplicate rows, poses outside the workspace, and units
+that look like metres or radians. The unit check is physical: with the right units the measured
+pose and the commanded drives agree through the nominal inverse kinematics to within the
+structural errors (millimetres); metres or radians break that by far more, and the loader says
+which conversion would repair it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from numbers import Integral, Real
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ppps_bench.axes import DRIVES, POSE_AXES
+from ppps_bench.checks import Interval, ParameterError, one_of, validate
+from ppps_bench.csv_io import FileFormatError, read_columns
+from ppps_bench.kinematics import LIMIT_MODES, Mechanism, WorkspaceError
+from ppps_bench.seeding import rng_for
+from ppps_bench.simulation.datasets import INPUTS, Dataset
+
+OPTIONAL = ("timestamp", "temperature_c")
+TEXT = ("target_id",)
+#: |q - IK_nom(P~)| above this (mm) means the units or the columns are wrong, not the cell
+CONSISTENCY_MM = 20.0
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """The columns of a measured-data file, as arrays (rows in file order)."""
+
+    drives: np.ndarray  # (N, 6) mm
+    poses: np.ndarray  # (N, 6) mm, deg
+    timestamp: np.ndarray | None = None
+    temperature_c: np.ndarray | None = None
+    target_id: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        return int(self.drives.shape[0])
+
+
+def _read(path: Path) -> dict[str, np.ndarray]:
+    if path.suffix.lower() in (".parquet", ".pq"):
+        import pandas as pd
+
+        try:
+            frame = pd.read_parquet(path)
+        except ImportError as exc:
+            raise FileFormatError(f"{path}: reading Parquet needs pyarrow ({exc})") from None
+        csv = path.with_suffix(".csv.tmp-check")
+        try:  # one set of checks for both formats: through the CSV reader
+            frame.to_csv(csv, index=False)
+            return read_columns(csv, (*DRIVES, *POSE_AXES), OPTIONAL, text=TEXT)
+        finally:
+            csv.unlink(missing_ok=True)
+    return read_columns(path, (*DRIVES, *POSE_AXES), OPTIONAL, text=TEXT)
+
+
+def load_measurements(
+    path: str | Path, mechanism: Mechanism, limits: str = "strict"
+) -> Measurements:
+    """Read and check a measured-data file (module doc); errors name the line and column."""
+    path = Path(path)
+    columns = _read(path)
+    drives = np.column_stack([columns[d] for d in DRIVES])
+    poses = np.column_stack([columns[a] for a in POSE_AXES])
+    _check_duplicates(path, drives, poses)
+    _check_units(path, mechanism, drives, poses)
+    try:
+        mechanism.check_limits(poses, limits)
+    except WorkspaceError as exc:
+        raise FileFormatError(f"{path}: line {_line(str(exc))}: {exc}") from None
+    return Measurements(
+        drives,
+        poses,
+        columns.get("timestamp"),
+        columns.get("temperature_c"),
+        columns.get("target_id"),
+    )
+
+
+def _line(message: str) -> str:
+    """The file line of ``pose index i`` in a workspace message (the header is line 1)."""
+    try:
+        return str(int(message.split("pose index ", 1)[1].split()[0]) + 2)
+    except (IndexError, ValueError):
+        return "?"
+
+
+def _check_duplicates(path: Path, drives: np.ndarray, poses: np.ndarray) -> None:
+    rows = np.hstack([drives, poses])
+    _, first, counts = np.unique(rows, axis=0, return_index=True, return_counts=True)
+    if (counts > 1).any():
+        i = int(first[np.argmax(counts > 1)])
+        same = np.flatnonzero((rows == rows[i]).all(axis=1))
+        lines = ", ".join(str(j + 2) for j in same)
+        raise FileFormatError(f"{path}: lines {lines} are the same measurement repeated")
+
+
+def _check_units(path: Path, mechanism: Mechanism, drives: np.ndarray, poses: np.ndarray) -> None:
+    """The drives and poses must agree through IK_nom; else find the unit slip that explains it."""
+
+    def gap(P: np.ndarray, q: np.ndarray) -> np.ndarray:
+        return np.abs(q - mechanism.inverse_kinematics(P, limits="off")).max(axis=1)
+
+    residual = gap(poses, drives)
+    if residual.max() <= CONSISTENCY_MM:
+        return
+    home_z = mechanism.geometry.H
+    trials = {
+        "the angles alpha, beta, gamma look like radians (the format wants degrees)": (
+            np.hstack([poses[:, :3], np.degrees(poses[:, 3:])]),
+            drives,
+        ),
+        "x, y, z look like metres (the format wants mm)": (
+            np.hstack([poses[:, :3] * 1000.0, poses[:, 3:]]),
+            drives,
+        ),
+        "the drives dx1 ... dz3 look like metres (the format wants mm)": (poses, drives * 1000.0),
+    }
+    for what, (P, q) in trials.items():
+        if gap(P, q).max() <= CONSISTENCY_MM:
+            raise FileFormatError(f"{path}: {what}")
+    i = int(np.argmax(residual))
+    hint = " (z is near 0: is it measured from the home height instead of the base?)"
+    raise FileFormatError(
+        f"{path}, line {i + 2}: the measured pose and the commanded drives disagree by "
+        f"{residual[i]:.1f} mm through the nominal inverse kinematics (more than "
+        f"{CONSISTENCY_MM:g} mm): wrong units, columns or mechanism"
+        + (hint if abs(np.median(poses[:, 2])) < 0.5 * home_z else "")
+    )
+
+
+def save_measurements(path: str | Path, m: Measurements) -> Path:
+    """Write ``m`` in the measured-data format; floats round-trip exactly (``repr``)."""
+    path = Path(path)
+    header = [*DRIVES, *POSE_AXES]
+    extra = {k: getattr(m, k) for k in (*OPTIONAL, *TEXT) if getattr(m, k) is not None}
+    lines = [",".join([*header, *extra])]
+    for i in range(m.n):
+        values = [repr(float(v)) for v in (*m.drives[i], *m.poses[i])]
+        values += [
+            str(col[i]) if name in TEXT else repr(float(col[i])) for name, col in extra.items()
+        ]
+        lines.append(",".join(values))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@dataclass(frozen=True)
+class MeasuredDatasetSpec:
+    """A dataset from a measured-data file (module doc) instead of a simulated cell.
+
+    ``n_train`` training rows of the seeded split (``None``: the paper's 5/6); ``input`` as for
+    :class:`~ppps_bench.simulation.DatasetSpec` (``ideal`` = ``FK_nom(q)``, the pose the
+    controller meant); ``limits`` for the measured poses; ``tracker_sigma_mm``: the tracker's
+    1-sigma noise per coordinate of a measured point, for the noise floor (``None``: unknown).
+    """
+
+    path: str
+    n_train: int | None = None
+    input: str = "measured"
+    limits: str = "strict"
+    tracker_sigma_mm: float | None = None
+
+    _parameter_constraints: ClassVar[dict] = {
+        "path": [str],
+        "n_train": [Interval(Integral, 1, None, closed="left"), None],
+        "input": [one_of(*INPUTS)],
+        "limits": [one_of(*LIMIT_MODES)],
+        "tracker_sigma_mm": [Interval(Real, 0, None, closed="neither"), None],
+    }
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if not Path(self.path).is_file():
+            raise ParameterError(
+                type(self).__name__,
+                "path",
+                "a measured-data file",
+                self.path,
+                f"{self.path}: no such file",
+            )
+
+    def load(self, mechanism: Mechanism) -> Measurements:
+        """The checked measurements (raises ``ParameterError`` on ``path`` for a bad file)."""
+        try:
+            return load_measurements(self.path, mechanism, self.limits)
+        except FileFormatError as exc:
+            raise ParameterError(
+                type(self).__name__, "path", "a measured-data file", self.path, str(exc)
+            ) from None
+
+    def train_size(self, n: int) -> int:
+        n_train = self.n_train if self.n_train is not None else round(n * 5 / 6)
+        if not 1 <= n_train < n:
+            raise ParameterError(
+                type(self).__name__,
+                "n_train",
+                f"an int in [1, {n - 1}] for this file of {n} rows",
+                self.n_train,
+            )
+        return n_train
+
+    def build(self, mechanism: Mechanism, seed: int) -> Dataset:
+        """The :class:`Dataset` of the file: ``Δd = q - IK_nom(P~)``, then the seeded split."""
+        m = self.load(mechanism)
+        n_train = self.train_size(m.n)
+        ideal = mechanism.forward_kinematics(m.drives, limits="off")
+        delta_d = m.drives - mechanism.inverse_kinematics(m.poses, limits="off")
+        order = rng_for(seed, "split").permutation(m.n)
+        digest = hashlib.sha256(Path(self.path).read_bytes()).hexdigest()
+        key = hashlib.sha256(json.dumps([digest, n_train, seed]).encode()).hexdigest()
+        meta: dict[str, Any] = {
+            "path": self.path,
+            "file_sha256": digest,
+            "n": m.n,
+            "source": "measured",
+        }
+        for name in (*OPTIONAL, *TEXT):
+            if getattr(m, name) is not None:
+                meta[name] = getattr(m, name)
+        return Dataset(
+            ideal,
+            m.drives,
+            m.poses,  # the reached pose is unknown: the measurement is the best knowledge
+            m.poses,
+            delta_d,
+            np.sort(order[:n_train]),
+            np.sort(order[n_train:]),
+            self.input,
+            key,
+            meta,
+        )
