@@ -13,10 +13,11 @@ import platform
 from pathlib import Path
 
 import numpy as np
-from timing import median_seconds
 
 from ppps_bench.kinematics.mechanism import Mechanism
 from ppps_bench.kinematics.workspace import sample_workspace
+
+from timing import median_seconds
 
 GOALS = {"ik": 2e6, "fk": 1e5, "error_jacobian": 5e4}
 

@@ -1,23 +1,26 @@
-"""Fit time and compensation quality of every model on the simulated cells (paper §6).
+"""Every compensation model on the simulated cells, with and without the guard (paper §6).
 
 Usage::
 
-    python experiments/bench_models.py [--seeds 10] [--cells paper tracker]
-        [--models rbf pso_rbf woa_rbf ...] [--quick] [--jobs 1]
+    python experiments/bench_models.py [--cells paper tracker compliant] [--seeds 0-9 100-109]
+        [--guards off clip] [--models rbf woa_rbf ...] [--quick] [--jobs 2]
         [--out experiments/results/models] [--replot]
 
-Every (cell, seed, model) is one run of the single pipeline
-(:func:`ppps_bench.pipeline.experiment.run_config`) on the composed config
-``cell=<cell> seed=<seed> <model overrides> tracking=off``: exactly what
-``python -m ppps_bench`` runs, with the same dataset, trajectory and limit modes. Models are the
-named configs of ``conf/model/`` plus ``woa_rbf_val`` (WOA-RBF with the fitness on an inner
-20 % validation split). ``--quick`` runs ``+experiment=smoke`` (small data, small models) on 2
-seeds. ``fit_seconds`` is the wall time of ``fit`` in the worker process; with ``--jobs 2`` two
-fits share the two cores.
+Every (cell, seed, model, guard) is one run of the single pipeline
+(:func:`ppps_bench.pipeline.experiment.run_config`) on the composed config ``cell=<cell>
+seed=<seed> model=<model> guard=<guard> tracking=off``: exactly what ``python -m ppps_bench``
+runs, with the same dataset, trajectory and limit modes. Models are the named configs of
+``conf/model/`` (``woa_rbf_clip`` aside: it is ``woa_rbf`` with ``guard=clip``) plus
+``woa_rbf_val`` (WOA-RBF with its fitness on an inner 20 % validation split). Seeds are given
+as blocks ``a-b``: the default is two blocks nobody tuned for, 0-9 and 100-109. ``--quick``
+runs ``+experiment=smoke`` (small data, small models) on 2 seeds.
 
-Writes ``models.json`` (every record plus the summary), ``models.csv`` (one row per
-cell x seed x model), ``summary.md`` (median [IQR] tables) and ``improvement.png``;
-``--replot`` rebuilds the last two from ``models.json`` without fitting anything.
+Per (cell, model, guard), median [IQR] over seeds of: ``after/mean_position_error_mm``,
+``after/p95_position_error_mm``, ``harm/fraction_worse``, the count of runs ending worse than
+uncompensated (mean position error after > before), the ratio to
+``floor/mean_position_error_mm`` and ``fit_seconds``. Writes ``models.json`` (every record
+and the summary), ``models.csv``, ``summary.md`` and ``harm.png``; ``--replot`` rebuilds the
+last two from ``models.json``.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import argparse
 import json
 import os
 import platform
+import sys
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -37,17 +41,19 @@ import numpy as np
 from ppps_bench import paper
 from ppps_bench.config import conf_options
 
-PAPER_MEAN_POSE_PCT = paper.PAPER_RESULTS["improvement/mean_pose_pct"]
 PAPER_POSITION_MM = (
     paper.PAPER_RESULTS["before/mean_position_error_mm"],
     paper.PAPER_RESULTS["after/mean_position_error_mm"],
 )
 #: benchmark variants beyond the named model configs: name -> overrides
 EXTRA_VARIANTS = {"woa_rbf_val": ["model=woa_rbf", "model.fitness=validation"]}
+#: named configs that are a guard setting of another model rather than a model
+GUARDED_CONFIGS = ("woa_rbf_clip",)
 KEYS = (
-    "improvement/mean_pose_pct",
     "after/mean_position_error_mm",
-    "before/mean_position_error_mm",
+    "after/p95_position_error_mm",
+    "harm/fraction_worse",
+    "floor_ratio",
     "fit_seconds",
 )
 EXTRA = ("best_fitness_", "n_iter_", "stopped_reason_", "rank_", "condition_number_")
@@ -55,7 +61,17 @@ EXTRA = ("best_fitness_", "n_iter_", "stopped_reason_", "rank_", "condition_numb
 
 def variants() -> dict[str, list[str]]:
     """Every benchmarked variant and its config overrides."""
-    return {name: [f"model={name}"] for name in conf_options("model")} | EXTRA_VARIANTS
+    named = [m for m in conf_options("model") if m not in GUARDED_CONFIGS]
+    return {name: [f"model={name}"] for name in named} | EXTRA_VARIANTS
+
+
+def seed_list(blocks: list[str]) -> list[int]:
+    """``["0-9", "100-109"]`` -> [0, ..., 9, 100, ..., 109]."""
+    seeds: list[int] = []
+    for block in blocks:
+        low, _, high = block.partition("-")
+        seeds += list(range(int(low), int(high or low) + 1))
+    return seeds
 
 
 def limit_threads() -> None:
@@ -67,8 +83,10 @@ def limit_threads() -> None:
     torch.set_num_threads(1)
 
 
-def run_case(cell: str, seed: int, names: list[str], quick: bool) -> list[dict[str, Any]]:
-    """All variants on one (cell, seed) through the pipeline: records with metrics and fit time."""
+def run_case(
+    cell: str, seed: int, names: list[str], guards: list[str], quick: bool
+) -> list[dict[str, Any]]:
+    """All variants and guards on one (cell, seed) through the pipeline."""
     from ppps_bench.config import compose
     from ppps_bench.pipeline.experiment import run_config
 
@@ -76,136 +94,148 @@ def run_case(cell: str, seed: int, names: list[str], quick: bool) -> list[dict[s
     table = variants()
     out = []
     for name in names:
-        overrides = [*table[name], f"cell={cell}", f"seed={seed}", "tracking=off"]
-        if quick:
-            overrides.insert(0, "+experiment=smoke")
-        result = run_config(compose(overrides))
-        record = {"preset": cell, "seed": seed, "model": name}
-        record.update(result.score.metrics)
-        for attr in EXTRA:
-            value = getattr(result.model, attr, None)
-            if value is not None:
-                record[attr.rstrip("_")] = value if isinstance(value, str) else float(value)
-        out.append(record)
+        for guard in guards:
+            overrides = [*table[name], f"cell={cell}", f"seed={seed}", f"guard={guard}"]
+            if quick:
+                overrides.insert(0, "+experiment=smoke")
+            result = run_config(compose([*overrides, "tracking=off"]))
+            m = result.score.metrics
+            record = {"cell": cell, "seed": seed, "model": name, "guard": guard} | m
+            floor = m.get("floor/mean_position_error_mm", 0.0)
+            record["floor_ratio"] = m["after/mean_position_error_mm"] / floor if floor else np.nan
+            record["worse"] = m["after/mean_position_error_mm"] > m["before/mean_position_error_mm"]
+            inner = getattr(result.model, "model_", result.model)
+            for attr in EXTRA:
+                value = getattr(inner, attr, None)
+                if value is not None:
+                    record[attr.rstrip("_")] = value if isinstance(value, str) else float(value)
+            out.append(record)
     return out
 
 
+def stat(values: list[float]) -> dict[str, float]:
+    finite = np.asarray([v for v in values if np.isfinite(v)], dtype=float)
+    if not finite.size:
+        return {"median": np.nan, "q25": np.nan, "q75": np.nan}
+    q25, q50, q75 = np.percentile(finite, [25, 50, 75])
+    return {"median": float(q50), "q25": float(q25), "q75": float(q75)}
+
+
 def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Median and quartiles of KEYS per (preset, model), in the order the records came."""
-    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    """Median and quartiles of KEYS per (cell, model, guard), and the runs that got worse."""
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
     for r in records:
-        groups.setdefault((r["preset"], r["model"]), []).append(r)
+        groups.setdefault((r["cell"], r["model"], r["guard"]), []).append(r)
     rows = []
-    for (preset, model), rs in groups.items():
-        row: dict[str, Any] = {"preset": preset, "model": model, "n_seeds": len(rs)}
-        for key in KEYS:
-            values = np.array([r[key] for r in rs], dtype=float)
-            q25, q50, q75 = np.nanpercentile(values, [25, 50, 75])
-            row[key] = {"median": q50, "q25": q25, "q75": q75}
+    for (cell, model, guard), rs in groups.items():
+        row: dict[str, Any] = {"cell": cell, "model": model, "guard": guard, "n_seeds": len(rs)}
+        row |= {key: stat([r[key] for r in rs]) for key in KEYS}
+        row["runs_worse"] = int(sum(r["worse"] for r in rs))
+        row["worse_seeds"] = [r["seed"] for r in rs if r["worse"]]
         rows.append(row)
+    rows.sort(key=lambda r: (r["cell"], r["after/mean_position_error_mm"]["median"], r["guard"]))
     return rows
 
 
-def ranking(summary: list[dict[str, Any]], preset: str) -> list[str]:
-    rows = [r for r in summary if r["preset"] == preset and r["model"] not in ("none", "oracle")]
-    rows.sort(key=lambda r: -r["improvement/mean_pose_pct"]["median"])
-    return [r["model"] for r in rows]
-
-
-def fmt(stat: dict[str, float], digits: int) -> str:
-    return f"{stat['median']:.{digits}f} [{stat['q25']:.{digits}f}, {stat['q75']:.{digits}f}]"
+def fmt(s: dict[str, float], spec: str) -> str:
+    if not np.isfinite(s["median"]):
+        return "—"
+    return f"{s['median']:{spec}} [{s['q25']:{spec}}, {s['q75']:{spec}}]"
 
 
 def markdown(summary: list[dict[str, Any]], meta: dict[str, Any]) -> str:
     lines = [
-        "# Compensation models: median [IQR] over seeds",
+        "# Compensation models with and without the guard: median [IQR] over seeds",
         "",
-        f"Seeds {meta['seeds']}, presets {meta['presets']}, quick={meta['quick']}, "
-        f"jobs={meta['jobs']}, wall {meta['wall_seconds']:.0f} s on {meta['machine']}.",
-        f"Paper (WOA-RBF): mean pose improvement {PAPER_MEAN_POSE_PCT} %, mean position error "
-        f"{PAPER_POSITION_MM[0]} -> {PAPER_POSITION_MM[1]} mm.",
+        f"Seeds {meta['seed_blocks']} ({len(meta['seeds'])} per cell), cells {meta['cells']}, "
+        f"guards {meta['guards']}, quick={meta['quick']}, jobs={meta['jobs']}, wall "
+        f"{meta['wall_seconds']:.0f} s on {meta['machine']}. Command: `{meta['command']}`.",
+        "Ranked by the mean position error after compensation (mm). Paper (WOA-RBF): "
+        f"{PAPER_POSITION_MM[0]} -> {PAPER_POSITION_MM[1]} mm. 'worse' = runs whose mean "
+        "position error after exceeds before; the floor ratio is after / "
+        "`floor/mean_position_error_mm` (— without measurement noise, where the floor is 0).",
         "",
     ]
-    for preset in meta["presets"]:
+    for cell in meta["cells"]:
         lines += [
-            f"## preset `{preset}`",
+            f"## cell `{cell}`",
             "",
-            "| model | improvement/mean_pose_pct | after/mean_position_error_mm | fit_seconds |",
-            "|---|---|---|---|",
+            "| model | guard | mean after [mm] | p95 after [mm] | fraction of poses worse | "
+            "runs worse | ratio to floor | fit [s] |",
+            "|---|---|---|---|---|---|---|---|",
         ]
-        for r in (r for r in summary if r["preset"] == preset):
-            lines.append(
-                f"| {r['model']} | {fmt(r['improvement/mean_pose_pct'], 2)} | "
-                f"{fmt(r['after/mean_position_error_mm'], 5)} | {fmt(r['fit_seconds'], 2)} |"
+        for r in (r for r in summary if r["cell"] == cell):
+            worse = str(r["runs_worse"]) + (
+                f" (seeds {r['worse_seeds']})" if r["runs_worse"] else ""
             )
-        before = next(r for r in summary if r["preset"] == preset)
-        lines += [
-            "",
-            f"before/mean_position_error_mm: {fmt(before['before/mean_position_error_mm'], 4)}",
-            f"ranking by median improvement: {' > '.join(ranking(summary, preset))}",
-            "",
-        ]
-    return "\n".join(lines)
+            lines.append(
+                f"| {r['model']} | {r['guard']} | {fmt(r['after/mean_position_error_mm'], '.4g')} "
+                f"| {fmt(r['after/p95_position_error_mm'], '.4g')} "
+                f"| {fmt(r['harm/fraction_worse'], '.3f')} | {worse} "
+                f"| {fmt(r['floor_ratio'], '.3g')} | {fmt(r['fit_seconds'], '.2f')} |"
+            )
+        lines.append("")
+    guarded = [r for r in summary if r["guard"] != "off"]
+    if guarded:
+        worst = sum(r["runs_worse"] for r in guarded)
+        lines.append(
+            f"With a guard, {worst} of {sum(r['n_seeds'] for r in guarded)} runs ended worse than "
+            "uncompensated."
+        )
+    return "\n".join(lines) + "\n"
 
 
-def bar_plot(summary: list[dict[str, Any]], presets: list[str], path: Path) -> None:
+def harm_plot(summary: list[dict[str, Any]], cells: list[str], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    models = list(dict.fromkeys(r["model"] for r in summary))
-    width = 0.8 / len(presets)
-    fig, ax = plt.subplots(figsize=(max(8, 0.9 * len(models)), 4.5))
-    x = np.arange(len(models))
-    for i, preset in enumerate(presets):
-        by = {r["model"]: r["improvement/mean_pose_pct"] for r in summary if r["preset"] == preset}
-        med = np.array([by[m]["median"] if m in by else np.nan for m in models])
-        lo = np.array([by[m]["q25"] if m in by else np.nan for m in models])
-        hi = np.array([by[m]["q75"] if m in by else np.nan for m in models])
-        ax.bar(
-            x + (i - (len(presets) - 1) / 2) * width,
-            med,
-            width,
-            yerr=[med - lo, hi - med],
-            capsize=3,
-            label=preset,
-        )
-    ax.axhline(PAPER_MEAN_POSE_PCT, color="k", ls="--", lw=1, label="paper WOA-RBF 85.07 %")
-    ax.set_xticks(x, models, rotation=30, ha="right")
-    ax.set_ylabel("improvement/mean_pose_pct (median, IQR)")
-    ax.set_ylim(min(0.0, np.nanmin([r["improvement/mean_pose_pct"]["q25"] for r in summary])), 105)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
+    fig, axes = plt.subplots(1, len(cells), figsize=(5.5 * len(cells), 4.5), squeeze=False)
+    for ax, cell in zip(axes[0], cells, strict=True):
+        rows = [r for r in summary if r["cell"] == cell]
+        models = list(dict.fromkeys(r["model"] for r in rows))
+        for k, guard in enumerate(sorted({r["guard"] for r in rows})):
+            by = {
+                r["model"]: r["after/mean_position_error_mm"] for r in rows if r["guard"] == guard
+            }
+            med = np.array([by[m]["median"] if m in by else np.nan for m in models])
+            lo = np.array([by[m]["q25"] if m in by else np.nan for m in models])
+            hi = np.array([by[m]["q75"] if m in by else np.nan for m in models])
+            y = np.arange(len(models)) + 0.2 * (k - 0.5)
+            ax.errorbar(
+                med, y, xerr=[med - lo, hi - med], fmt="o", capsize=3, label=f"guard={guard}"
+            )
+        ax.set_yticks(np.arange(len(models)), models)
+        ax.set_xscale("log")
+        ax.set_xlabel("mean position error after [mm] (median, IQR)")
+        ax.set_title(f"cell {cell}")
+        ax.grid(True, axis="x", which="both", alpha=0.3)
+        ax.invert_yaxis()
+    axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
+    fig.savefig(path, dpi=120)
     plt.close(fig)
-
-
-def write_csv(records: list[dict[str, Any]], path: Path) -> None:
-    import pandas as pd
-
-    pd.DataFrame(records).to_csv(path, index=False)
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 per preset")
-    parser.add_argument("--cells", nargs="+", default=["paper", "tracker"])
+    parser.add_argument("--seeds", nargs="+", default=["0-9", "100-109"], help="seed blocks a-b")
+    parser.add_argument("--cells", nargs="+", default=["paper", "tracker", "compliant"])
+    parser.add_argument("--guards", nargs="+", default=["off", "clip"])
     parser.add_argument("--models", nargs="+", default=list(variants()), choices=list(variants()))
-    parser.add_argument("--quick", action="store_true", help="2 seeds, short searches (smoke)")
+    parser.add_argument("--quick", action="store_true", help="2 seeds, small models (smoke)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--out", type=Path, default=Path("experiments/results/models"))
-    parser.add_argument(
-        "--replot", action="store_true", help="rewrite summary.md and the PNG from models.json"
-    )
+    parser.add_argument("--replot", action="store_true", help="rewrite summary.md and the PNG")
     args = parser.parse_args(argv)
     if args.replot:
         saved = json.loads((args.out / "models.json").read_text())
         (args.out / "summary.md").write_text(markdown(saved["summary"], saved["meta"]))
-        bar_plot(saved["summary"], saved["meta"]["presets"], args.out / "improvement.png")
+        harm_plot(saved["summary"], saved["meta"]["cells"], args.out / "harm.png")
         return
-    seeds = list(range(2 if args.quick else args.seeds))
-    cases = [(p, s) for p in args.cells for s in seeds]
+    seeds = seed_list(args.seeds)[:2] if args.quick else seed_list(args.seeds)
+    cases = [(c, s) for c in args.cells for s in seeds]
     args.out.mkdir(parents=True, exist_ok=True)
 
     from rich.progress import Progress
@@ -218,31 +248,36 @@ def main(argv: list[str] | None = None) -> None:
             args.jobs, initializer=limit_threads if args.jobs > 1 else None
         ) as pool,
     ):
-        task = progress.add_task("preset x seed", total=len(cases))
-        futures = [pool.submit(run_case, p, s, args.models, args.quick) for p, s in cases]
+        task = progress.add_task("cell x seed", total=len(cases))
+        futures = [
+            pool.submit(run_case, c, s, args.models, args.guards, args.quick) for c, s in cases
+        ]
         for fut in as_completed(futures):
             records.extend(fut.result())
             progress.advance(task)
     wall = time.perf_counter() - t0
-    order = {(p, s): i for i, (p, s) in enumerate(cases)}
-    rank = {m: i for i, m in enumerate(args.models)}
-    records.sort(key=lambda r: (order[r["preset"], r["seed"]], rank[r["model"]]))
+    records.sort(key=lambda r: (r["cell"], r["seed"], r["model"], r["guard"]))
     summary = summarize(records)
     meta = {
         "seeds": seeds,
-        "presets": args.cells,
+        "seed_blocks": args.seeds,
+        "cells": args.cells,
+        "guards": args.guards,
         "models": args.models,
         "quick": args.quick,
         "jobs": args.jobs,
         "wall_seconds": wall,
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs",
-        "paper": {"improvement/mean_pose_pct": PAPER_MEAN_POSE_PCT},
+        "command": "python experiments/bench_models.py "
+        + " ".join(argv if argv is not None else sys.argv[1:]),
     }
     result = {"meta": meta, "summary": summary, "records": records}
     (args.out / "models.json").write_text(json.dumps(result, indent=1, default=float))
-    write_csv(records, args.out / "models.csv")
+    import pandas as pd
+
+    pd.DataFrame(records).to_csv(args.out / "models.csv", index=False)
     (args.out / "summary.md").write_text(markdown(summary, meta))
-    bar_plot(summary, args.cells, args.out / "improvement.png")
+    harm_plot(summary, args.cells, args.out / "harm.png")
     print(markdown(summary, meta))
 
 

@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 from rich.table import Table
-from timing import median_seconds
 
 from ppps_bench import paper
 from ppps_bench.axes import POSE_AXES
@@ -26,6 +25,8 @@ from ppps_bench.kinematics.trajectories import paper_eq20
 from ppps_bench.models import Oracle
 from ppps_bench.pipeline.experiment import run_config
 from ppps_bench.simulation import build_dataset, evaluate_compensation, make_cell
+
+from timing import median_seconds
 
 
 def main() -> None:

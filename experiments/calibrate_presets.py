@@ -44,11 +44,12 @@ def main() -> None:
     target = paper.PAPER_RESULTS["before/mean_position_error_mm"]
     tolerances = preset("paper").errors.blocks
     unit = [
-        mean_position_error(CellSpec(ErrorDistribution(tolerances)).build(s), traj)
-        for s in SEEDS
+        mean_position_error(CellSpec(ErrorDistribution(tolerances)).build(s), traj) for s in SEEDS
     ]
     scale = target / float(np.mean(unit))
-    print(f"mean position error at scale 1: {np.mean(unit):.4f} mm -> cell.errors.scale = {scale:.4f}")
+    print(
+        f"mean position error at scale 1: {np.mean(unit):.4f} mm -> cell.errors.scale {scale:.4f}"
+    )
 
     nominal = Mechanism.paper()
     sink = ColumnCompliance(compliance_mm_per_kN=1e-3)

@@ -62,7 +62,8 @@ BAD_VALUES = [
     ("sweep storage URL", ["-m", "+hparams_search=woa_rbf_optuna", "hydra.sweeper.storage=x"]),
     ("sampler parameter", ["-m", "+hparams_search=woa_rbf_optuna", "hydra/sweeper/sampler=woa",
                            "hydra.sweeper.sampler.population_size=0"]),
-    ("launcher jobs", ["-m", "seed=0,1", "hydra/launcher=local_parallel", "hydra.launcher.n_jobs=0"]),
+    ("launcher jobs", ["-m", "seed=0,1", "hydra/launcher=local_parallel",
+                       "hydra.launcher.n_jobs=0"]),
     ("bad value inside a parallel sweep", ["-m", "seed=0,1", "hydra/launcher=local_parallel",
                                            "model.tol=-1"]),
 ]  # fmt: skip
@@ -261,7 +262,8 @@ def failing_job() -> Outcome:
         t0 = time.perf_counter()
         proc = subprocess.run(
             cli(root, "-m", "+experiment=smoke", "model=boom,linear",
-                f"hydra.searchpath=[file://{root / 'conf'}]", "allowed_targets=[ppps_bench.*,boom.*]"),
+                f"hydra.searchpath=[file://{root / 'conf'}]",
+                "allowed_targets=[ppps_bench.*,boom.*]"),
             capture_output=True, text=True, cwd=root, env=dict(os.environ, PYTHONPATH=str(root)),
         )  # fmt: skip
         out.seconds = time.perf_counter() - t0
@@ -314,8 +316,8 @@ SCENARIOS: dict[str, Callable[[], Outcome]] = {
 
 
 def markdown(outcomes: list[Outcome]) -> str:
-    head = ["scenario", "trials expected", "COMPLETE", "RUNNING left", "duplicates", "MLflow states",
-            "s", "verdict"]  # fmt: skip
+    head = ["scenario", "trials expected", "COMPLETE", "RUNNING left", "duplicates",
+            "MLflow states", "s", "verdict"]  # fmt: skip
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for o in outcomes:
         cells = [o.scenario, o.expected, o.complete, o.running, o.duplicates, o.mlflow,

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 from sklearn.utils._param_validation import (
+    HasMethods,
     Interval,
     InvalidParameterError,
     Options,
@@ -34,6 +35,7 @@ __all__ = [
     "POSITIVE",
     "POSITIVE_INT",
     "SEED",
+    "HasMethods",
     "Interval",
     "Options",
     "ParameterError",

@@ -67,3 +67,16 @@ FOUR_CHAIN_LAMBDA_X_MM = 0.23
 PAPER_OPTIMIZER = {"population_size": 50, "max_iter": 500, "tol": 1e-5}
 #: §6.1 dataset protocol
 PAPER_DATASET = {"n_poses": 600, "n_train": 500, "n_test": 100, "n_trajectory": 600}
+#: §6.2 on Fig. 12 (prediction deviation on the test split): the sentence that states the claims
+PAPER_FIG12_QUOTE = (
+    "The prediction error of the original RBF model is within 20%, with the largest overall "
+    "fluctuation range; the prediction error of the PSO-RBF model is within 12%, with a smaller "
+    "overall fluctuation range; and the prediction error of the WOA-RBF model is mostly "
+    "controlled within 10%, with the deviation value maintained below 0.02 mm for the output "
+    "values Δdx1 and Δdy2."
+)
+#: claimed relative prediction deviation per model config, percent
+PAPER_FIG12_RELATIVE_PCT = {"rbf": 20.0, "pso_rbf": 12.0, "woa_rbf": 10.0}
+#: claimed bound on ε for WOA-RBF on the drives below, mm
+PAPER_FIG12_EPS_MM = 0.02
+PAPER_FIG12_EPS_DRIVES = ("dx1", "dy2")

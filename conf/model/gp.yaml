@@ -9,4 +9,5 @@ noise_level: ${default:}
 noise_bounds: ${default:}
 n_restarts_optimizer: ${default:}
 max_opt_iter: ${default:}
+max_hyper_samples: ${default:}
 random_state: ${seed}

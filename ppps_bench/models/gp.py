@@ -3,10 +3,17 @@
 Kernel on standardized poses: ``s^2 k(z, z'; l_1..l_6) + WhiteKernel(noise)`` with ``k`` the
 squared-exponential (``"rbf"``) or Matérn (``"matern"``, smoothness ``nu``) kernel, one
 length scale per input; ``s^2`` in [1e-3, 1e6] (the near-affine drive errors push it high,
-with long length scales). Targets are standardized by the estimator (so ``normalize_y`` is off).
+with long length scales). ``"linear+rbf"`` adds a linear term ``s_0^2 (z . z' + c)``
+(``DotProduct``) to the squared-exponential one, so that the RBF part models only what is not
+affine in the pose. Targets are standardized by the estimator (so ``normalize_y`` is off).
 ``multi_output="shared"`` fits one GP to all six outputs with shared hyperparameters (the
 marginal likelihood summed over outputs, scikit-learn's multi-target GPR);
 ``"per_output"`` fits six independent GPs with their own hyperparameters.
+
+The hyperparameter search costs O(n^3) per marginal-likelihood evaluation: with more than
+``max_hyper_samples`` training samples it runs on a seeded subset of that size, and the GP is
+then conditioned on all samples with those hyperparameters fixed (one O(n^3) solve), which
+keeps a fit of 2000 poses in seconds.
 """
 
 from __future__ import annotations
@@ -19,12 +26,19 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy.optimize import minimize
 from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel, Kernel, Matern, WhiteKernel
+from sklearn.gaussian_process.kernels import (
+    RBF,
+    ConstantKernel,
+    DotProduct,
+    Kernel,
+    Matern,
+    WhiteKernel,
+)
 
 from ppps_bench.checks import POSITIVE, POSITIVE_INT, SEED, Interval, one_of
 from ppps_bench.models.base import Compensator, check_positive_range
 
-KERNELS = ("rbf", "matern")
+KERNELS = ("rbf", "matern", "linear+rbf")
 MULTI_OUTPUT = ("shared", "per_output")
 
 
@@ -50,7 +64,7 @@ class GPCompensator(Compensator):
     """Gaussian-process regression of the drive errors (module doc).
 
     Args:
-        kernel: ``"rbf"`` or ``"matern"``.
+        kernel: ``"rbf"``, ``"matern"`` or ``"linear+rbf"``.
         nu: Matérn smoothness (0.5, 1.5, 2.5 or inf), ``kernel="matern"`` only.
         multi_output: ``"shared"`` or ``"per_output"``.
         length_scale_bounds: bounds of each length scale (standardized input units).
@@ -59,6 +73,8 @@ class GPCompensator(Compensator):
         n_restarts_optimizer: extra seeded restarts of the hyperparameter optimization.
         max_opt_iter: L-BFGS-B iterations of each hyperparameter search (one evaluation costs
             ~0.1-0.5 s at n = 500; noisy data needs ~100).
+        max_hyper_samples: the size of the subset the hyperparameters are searched on (all
+            samples when there are fewer, or when ``None``).
         random_state: int seed of the restarts.
 
     Fitted: ``gps_`` (list of one fitted ``GaussianProcessRegressor``, or one per output).
@@ -74,6 +90,7 @@ class GPCompensator(Compensator):
         "noise_bounds": ["array-like"],
         "n_restarts_optimizer": [Interval(Integral, 0, None, closed="left")],
         "max_opt_iter": [POSITIVE_INT],
+        "max_hyper_samples": [POSITIVE_INT, None],
         "random_state": [SEED],
     }
 
@@ -87,6 +104,7 @@ class GPCompensator(Compensator):
         noise_bounds: tuple[float, float] = (1e-12, 10.0),
         n_restarts_optimizer: int = 0,
         max_opt_iter: int = 100,
+        max_hyper_samples: int | None = 300,
         random_state: int = 0,
     ) -> None:
         self.kernel = kernel
@@ -97,6 +115,7 @@ class GPCompensator(Compensator):
         self.noise_bounds = noise_bounds
         self.n_restarts_optimizer = n_restarts_optimizer
         self.max_opt_iter = max_opt_iter
+        self.max_hyper_samples = max_hyper_samples
         self.random_state = random_state
 
     def _check_parameter_values(self) -> None:
@@ -107,13 +126,16 @@ class GPCompensator(Compensator):
         """The unfitted kernel (module doc)."""
         bounds = tuple(self.length_scale_bounds)
         scales = np.ones(n_features)
+        white = WhiteKernel(self.noise_level, tuple(self.noise_bounds))
+        if self.kernel == "linear+rbf":
+            linear = ConstantKernel(1.0, (1e-3, 1e6)) * DotProduct(1.0, (1e-5, 1e5))
+            smooth = ConstantKernel(0.1, (1e-5, 1e3)) * RBF(scales, length_scale_bounds=bounds)
+            return linear + smooth + white
         if self.kernel == "rbf":
             base: Kernel = RBF(scales, length_scale_bounds=bounds)
         else:
             base = Matern(scales, length_scale_bounds=bounds, nu=float(self.nu))
-        return ConstantKernel(1.0, (1e-3, 1e6)) * base + WhiteKernel(
-            self.noise_level, tuple(self.noise_bounds)
-        )
+        return ConstantKernel(1.0, (1e-3, 1e6)) * base + white
 
     def _gpr(self, n_features: int) -> GaussianProcessRegressor:
         return GaussianProcessRegressor(
@@ -124,12 +146,21 @@ class GPCompensator(Compensator):
             random_state=self.random_state,
         )
 
+    def _fit_one(self, Z: np.ndarray, U: np.ndarray) -> GaussianProcessRegressor:
+        """Search the hyperparameters (on a subset if large), then condition on all samples."""
+        gp = self._gpr(Z.shape[1])
+        n, cap = Z.shape[0], self.max_hyper_samples
+        if cap is None or n <= cap:
+            return gp.fit(Z, U)
+        subset = np.random.default_rng(self.random_state).choice(n, cap, replace=False)
+        searched = gp.fit(Z[subset], U[subset]).kernel_
+        return GaussianProcessRegressor(searched, optimizer=None, normalize_y=False).fit(Z, U)
+
     def _fit_standardized(self, Z: np.ndarray, U: np.ndarray) -> None:
-        d = Z.shape[1]
         if self.multi_output == "shared":
-            self.gps_ = [self._gpr(d).fit(Z, U)]
+            self.gps_ = [self._fit_one(Z, U)]
         else:
-            self.gps_ = [self._gpr(d).fit(Z, U[:, j]) for j in range(U.shape[1])]
+            self.gps_ = [self._fit_one(Z, U[:, j]) for j in range(U.shape[1])]
 
     def _predict_standardized(self, Z: np.ndarray) -> np.ndarray:
         if len(self.gps_) == 1:

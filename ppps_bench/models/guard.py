@@ -22,9 +22,8 @@ from typing import Any, ClassVar, Self
 import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.utils import Tags, get_tags
-from sklearn.utils._param_validation import HasMethods
 
-from ppps_bench.checks import NON_NEGATIVE, one_of
+from ppps_bench.checks import NON_NEGATIVE, HasMethods, one_of
 from ppps_bench.models._state import check_arrays
 from ppps_bench.models.base import Compensator, check_nested_state
 

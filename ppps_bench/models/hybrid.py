@@ -19,8 +19,8 @@ from typing import Any, ClassVar, Self
 import numpy as np
 from sklearn.base import clone
 from sklearn.utils import Tags
-from sklearn.utils._param_validation import HasMethods
 
+from ppps_bench.checks import HasMethods
 from ppps_bench.models._state import require
 from ppps_bench.models.base import Compensator, check_nested_state
 from ppps_bench.models.calibration import KinematicCalibration

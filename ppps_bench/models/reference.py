@@ -7,8 +7,8 @@ from typing import Any, ClassVar, Self
 
 import numpy as np
 from sklearn.utils import Tags
-from sklearn.utils._param_validation import HasMethods
 
+from ppps_bench.checks import HasMethods
 from ppps_bench.models._state import check_arrays
 from ppps_bench.models.base import Compensator
 

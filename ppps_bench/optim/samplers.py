@@ -59,7 +59,6 @@ points its owners evaluated.
 from __future__ import annotations
 
 import bisect
-import itertools
 import threading
 import time
 import warnings
@@ -95,11 +94,20 @@ FALLBACK_REASONS = {
     "search-space change": "the population's value lies outside this trial's distribution "
     "of the parameter (its range changed)",
     "enqueued": "the trial was enqueued with fixed parameters and takes no slot",
+    "repeats": "the population proposes only points that were already evaluated "
+    "(every slot was filled from earlier trials for several generations in a row: it converged)",
 }
 _RETRIES = 8  # re-reads after losing a cross-process write race, per trial
 _CLAIM_TIMEOUT_S = 2.0  # longest wait for another process's trial to decide on a slot
 _CLAIM_POLL_S = 0.002
 _MISSING = object()
+#: generations closed in one ``_assign`` call beyond the first (each one had every slot filled by
+#: an earlier trial's value) before the trial falls back to the independent sampler
+_FILLED_GENERATIONS = 3
+_FALLBACK_DRAWS = 16  # independent draws tried for a fallback that repeats no earlier trial
+
+#: a parameter vector: ``(name, value)`` pairs sorted by name
+Key = tuple[tuple[str, Any], ...]
 
 
 @dataclass
@@ -122,6 +130,24 @@ class _ClaimIndex:
     finished: dict[tuple[int, int], list[int]] = field(default_factory=dict)
 
 
+@dataclass
+class _DoneIndex:
+    """Lowest-numbered COMPLETE trial of every parameter vector (incremental)."""
+
+    seen: int = 0  # trials[:seen] were looked at
+    open: list[int] = field(default_factory=list)  # those of them unfinished then
+    first: dict[Key, int] = field(default_factory=dict)
+
+
+def _params_key(params: dict[str, Any]) -> Key:
+    return tuple(sorted(params.items()))
+
+
+def _trial_key(t: FrozenTrial) -> Key:
+    """The trial's parameter vector (parameters with a single value left out)."""
+    return _params_key({n: v for n, v in t.params.items() if not t.distributions[n].single()})
+
+
 def _numeric(space: dict[str, BaseDistribution]) -> dict[str, BaseDistribution]:
     return {n: d for n, d in sorted(space.items()) if is_supported(d)}
 
@@ -141,7 +167,9 @@ class PopulationSampler(BaseSampler):
 
     Subclasses name the optimizer class and the constructor arguments forwarded to it.
     ``fallback_counts[reason]`` counts the parameters this instance sampled independently,
-    ``restarts`` the new runs it started after a search-space change.
+    ``restarts`` the new runs it started after a search-space change, ``repeats_avoided`` the
+    slots it filled with an earlier trial's value instead of handing out their point again
+    (the study's total is the stored run's ``n_cached``, see the module doc).
     """
 
     _optimizer_cls: ClassVar[type[PopulationOptimizer]]
@@ -164,9 +192,11 @@ class PopulationSampler(BaseSampler):
         self._independent = independent_sampler or RandomSampler(seed=seed)
         self.fallback_counts: Counter[str] = Counter()
         self.restarts = 0
+        self.repeats_avoided = 0
         self._warned: set[str] = set()
         self._scans: dict[tuple[int, int], _Scan] = {}
         self._claim_index: dict[tuple[int, int], _ClaimIndex] = {}
+        self._done_index: dict[tuple[int, int], _DoneIndex] = {}
         self._proposed: dict[int, frozenset[str]] = {}
         self._lock = threading.RLock()
 
@@ -202,7 +232,8 @@ class PopulationSampler(BaseSampler):
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._lock = threading.RLock()
-        self._scans, self._claim_index = {}, {}  # caches of another process's storages
+        # caches of another process's storages
+        self._scans, self._claim_index, self._done_index = {}, {}, {}
 
     # ----- BaseSampler -----------------------------------------------------------------------
     def reseed_rng(self) -> None:
@@ -240,9 +271,12 @@ class PopulationSampler(BaseSampler):
             space = BoxSpace(numeric)
             with self._lock:
                 x = self._assign(study, trial, space)
-            proposal = space.to_params(x)
-            self._proposed[trial._trial_id] = frozenset(proposal)
-            params.update(proposal)
+            if x is None:  # the population proposes nothing new
+                params.update(self._fallback_point(study, trial, numeric, space))
+            else:
+                proposal = space.to_params(x)
+                self._proposed[trial._trial_id] = frozenset(proposal)
+                params.update(proposal)
         return {n: params[n] for n in search_space}
 
     def sample_independent(
@@ -304,6 +338,43 @@ class PopulationSampler(BaseSampler):
             )
         return self._independent.sample_independent(study, trial, name, distribution)
 
+    def _fallback_point(
+        self,
+        study: optuna.Study,
+        trial: FrozenTrial,
+        numeric: dict[str, BaseDistribution],
+        space: BoxSpace,
+    ) -> dict[str, Any]:
+        """Independent draw (reason ``"repeats"``) of a point that no trial evaluated or runs.
+
+        Up to ``_FALLBACK_DRAWS`` draws (a small discrete space may be used up: then the last
+        draw). The point is held as trial system attr ``<key>:fallback`` and settled against
+        other processes' draws like a slot claim (``_claim``)."""
+        shared = not isinstance(study._storage, InMemoryStorage)
+        tid, name = trial._trial_id, self._attr("fallback")
+        with self._lock:
+            params = {n: self._fallback(study, trial, n, d, "repeats") for n, d in numeric.items()}
+            for attempt in range(_FALLBACK_DRAWS):
+                if attempt:
+                    params = {
+                        n: self._independent.sample_independent(study, trial, n, d)
+                        for n, d in numeric.items()
+                    }
+                key = _params_key(params)
+                trials = study._get_trials(deepcopy=False, use_cache=False)
+                record = self._load(study)
+                assert record is not None
+                done, running = self._known(study, trials, record, space, exclude=trial.number)
+                if key in done or key in running:
+                    continue
+                claim = {"params": [list(item) for item in key], "confirmed": False}
+                if not shared or self._claim(study, trial, record, space, name, claim, key):
+                    break
+            study._storage.set_trial_system_attr(
+                tid, name, {"params": [list(item) for item in key], "confirmed": True}
+            )
+        return params
+
     def _scan(self, study: optuna.Study) -> _Scan:
         trials = study._get_trials(deepcopy=False, use_cache=False)
         key = (id(study._storage), study._study_id)
@@ -350,14 +421,20 @@ class PopulationSampler(BaseSampler):
     def _attr(self, name: str) -> str:
         return f"{self._key}:{name}"
 
-    def _assign(self, study: optuna.Study, trial: FrozenTrial, space: BoxSpace) -> np.ndarray:
-        """Give ``trial`` a slot: close generations that are fully owned, restart on a new space."""
+    def _assign(
+        self, study: optuna.Study, trial: FrozenTrial, space: BoxSpace
+    ) -> np.ndarray | None:
+        """Give ``trial`` a slot: fill repeats from earlier trials, close generations that are
+        fully owned or filled, restart on a new space; None: nothing new to hand out."""
         signature = space.signature()
         shared = not isinstance(study._storage, InMemoryStorage)  # other processes may write
         storage, tid = study._storage, trial._trial_id
         record = self._load(study)
-        for attempt in itertools.count():
-            trust = attempt >= _RETRIES  # after repeated lost races: go on with our own view
+        lost = closes = 0  # lost cross-process races; generations closed by this call
+        found: list[list[int]] = []  # [run, generation, index, source] filled by this call
+        claimed, x = False, None
+        while True:
+            trust = lost >= _RETRIES  # after repeated lost races: go on with our own view
             if record is None or record["space"] != signature:
                 if record is not None:
                     self._note_restart(record["space"], signature)
@@ -367,20 +444,50 @@ class PopulationSampler(BaseSampler):
             self._check_population(record)
             trials = study._get_trials(deepcopy=False, use_cache=False)
             owners = self._owners(study, trials, record, space, exclude=trial.number)
-            free = [k for k in range(self.population_size) if k not in owners]
+            done, running = self._known(study, trials, record, space, exclude=trial.number)
+            fills = self._fills(trials, record, space, owners, done, running, trial.number)
+            stored = record.get("cached", [])
+            added = [[k, n] for k, n in sorted(fills.items()) if [k, n] not in stored]
+            if added:  # slots whose point an earlier trial evaluated (or runs): filled by it
+                mine = {**record, "cached": stored + added}
+                record = mine if trust else self._store(study, mine)
+                if record["state"] != mine["state"] or any(
+                    e not in record.get("cached", []) for e in added
+                ):
+                    lost += 1  # another process moved on or overwrote: look again
+                    continue
+                generation = record["state"]["generation"]
+                found += [[record["run"], generation, k, n] for k, n in added]
+                self.repeats_avoided += len(added)
+            free = [k for k in range(self.population_size) if k not in owners and k not in fills]
             if not free:
-                new = self._close(study, record, owners, trials, space)
+                closes += 1
+                if closes > 1 + _FILLED_GENERATIONS:
+                    break  # every slot repeats an earlier trial, generation after generation
+                new = self._close(study, record, owners, fills, trials, space)
                 record = new if trust else self._store(study, new)
                 continue
             generation, k = record["state"]["generation"], free[0]
-            x = np.asarray(record["state"]["positions"][k], dtype=float)
-            claim = {"run": record["run"], "generation": generation, "index": k, "x": x.tolist()}
+            point = np.asarray(record["state"]["positions"][k], dtype=float)
+            claim = {"run": record["run"], "generation": generation, "index": k}
+            claim["x"] = point.tolist()
             if not shared or trust:
                 storage.set_trial_system_attr(tid, self._attr("slot"), claim)
-            elif not self._claim(study, trial, record, space, claim):
-                record = self._load(study)  # another process's trial owns slot k: retry
-                continue
+            else:
+                claimed = True
+                key = _params_key(space.to_params(point))
+                if not self._claim(study, trial, record, space, self._attr("slot"), claim, key):
+                    lost += 1
+                    record = self._load(study)  # another process's trial owns slot k: retry
+                    continue
+            x = point
             break
+        if found:
+            storage.set_trial_system_attr(tid, self._attr("cached"), found)
+        if x is None:
+            if claimed:  # withdraw a claim lost on the way
+                storage.set_trial_system_attr(tid, self._attr("slot"), None)
+            return None
         # the generation attr confirms the claim (see _claim)
         storage.set_trial_system_attr(tid, self._attr("generation"), generation)
         storage.set_trial_system_attr(tid, self._attr("index"), k)
@@ -392,28 +499,40 @@ class PopulationSampler(BaseSampler):
         trial: FrozenTrial,
         record: dict[str, Any],
         space: BoxSpace,
+        name: str,
         claim: dict[str, Any],
+        key: Key,
     ) -> bool:
-        """Claim a slot against other processes; True if ``trial`` may confirm it.
+        """Claim a slot (or a fallback point) against other processes; True if ``trial`` may
+        confirm it.
 
-        Write the claim (``<key>:slot``), then read the slot's other claimants: a lower-numbered
-        one wins, and so does a higher-numbered one that already confirmed (wrote its
-        ``<key>:generation``: it confirmed without seeing us). A higher unconfirmed claimant is
-        still deciding: wait until it confirms or leaves (up to ``_CLAIM_TIMEOUT_S``, for a
-        process that died meanwhile). Writing before reading makes at least one of two
-        claimants see the other, so one slot gets one owner.
+        Write the claim (trial system attr ``name``: ``<key>:slot``, ``<key>:fallback``), then
+        read its rivals: the slot's other claimants and the running trials that hold the same
+        parameter vector ``key`` (another slot, or a fallback, with the same values). A
+        lower-numbered rival wins, and so does a higher-numbered one that already confirmed
+        (wrote its ``<key>:generation`` or confirmed its fallback: it confirmed without seeing
+        us); a COMPLETE trial with the same values wins too (the slot is then filled by it). A
+        higher unconfirmed rival is still deciding: wait until it confirms or leaves (up to
+        ``_CLAIM_TIMEOUT_S``, for a process that died meanwhile). Writing before reading makes
+        at least one of two rivals see the other, so one slot (one point) gets one trial
+        without a lock.
         """
-        key = self._attr("slot")
-        study._storage.set_trial_system_attr(trial._trial_id, key, claim)
+        study._storage.set_trial_system_attr(trial._trial_id, name, claim)
         deadline = time.monotonic() + _CLAIM_TIMEOUT_S
         while True:
             trials = study._get_trials(deepcopy=False, use_cache=False)
-            rivals = [
-                t
-                for t in self._claimants(study, trials, record)
-                if t.number != trial.number and self._claims(t, record, claim["index"], space)
-            ]
-            if any(t.number < trial.number or self._confirmed(t) for t in rivals):
+            done, running = self._known(study, trials, record, space, exclude=trial.number)
+            if key in done:
+                return False
+            rivals = {}
+            if "index" in claim:
+                rivals = {
+                    t.number: t
+                    for t in self._claimants(study, trials, record)
+                    if t.number != trial.number and self._claims(t, record, claim["index"], space)
+                }
+            rivals.update((n, trials[n]) for n in running.get(key, ()))
+            if any(n < trial.number or self._settled(t) for n, t in rivals.items()):
                 return False
             if not rivals or time.monotonic() > deadline:
                 return True
@@ -440,6 +559,11 @@ class PopulationSampler(BaseSampler):
 
     def _confirmed(self, t: FrozenTrial) -> bool:
         return self._attr("generation") in t.system_attrs
+
+    def _settled(self, t: FrozenTrial) -> bool:
+        """Confirmed its slot or its fallback point."""
+        fallback = t.system_attrs.get(self._attr("fallback"))
+        return self._confirmed(t) or bool(fallback and fallback["confirmed"])
 
     def _new_run(self, previous: dict[str, Any] | None, space: BoxSpace) -> dict[str, Any]:
         if previous is None:
@@ -517,6 +641,100 @@ class PopulationSampler(BaseSampler):
                     owners[k] = t
         return owners
 
+    def _known(
+        self,
+        study: optuna.Study,
+        trials: list[FrozenTrial],
+        record: dict[str, Any],
+        space: BoxSpace,
+        exclude: int | None = None,
+    ) -> tuple[dict[Key, int], dict[Key, list[int]]]:
+        """Parameter vectors evaluated (-> lowest COMPLETE trial number) and being evaluated
+        (-> running trials, by number; ``exclude``: a trial number)."""
+        key = (id(study._storage), study._study_id)
+        index = self._done_index.get(key)
+        if index is None or index.seen > len(trials):
+            index = self._done_index[key] = _DoneIndex()
+        still_open = []
+        for n in [*index.open, *range(index.seen, len(trials))]:
+            t = trials[n]
+            if not t.state.is_finished():
+                still_open.append(n)
+            elif t.state == TrialState.COMPLETE and not t.system_attrs.get(CANCELLED_ATTR):
+                params = _trial_key(t)
+                if n < index.first.get(params, n + 1):
+                    index.first[params] = n
+        index.open, index.seen = still_open, len(trials)
+        running: dict[Key, list[int]] = {}
+        for n in still_open:
+            params = self._proposal_key(trials[n], record, space)
+            if n != exclude and params is not None:
+                running.setdefault(params, []).append(n)
+        return index.first, running
+
+    def _proposal_key(self, t: FrozenTrial, record: dict[str, Any], space: BoxSpace) -> Key | None:
+        """Values a running trial evaluates: its claim's (this run), else those it suggested."""
+        if t.system_attrs.get(CANCELLED_ATTR):
+            return None
+        claim = t.system_attrs.get(self._attr("slot"))
+        if claim is not None and claim["run"] == record["run"]:
+            return _params_key(space.to_params(np.asarray(claim["x"], dtype=float)))
+        if (fallback := t.system_attrs.get(self._attr("fallback"))) is not None:
+            return tuple(tuple(item) for item in fallback["params"])
+        return _trial_key(t) if t.params else None
+
+    def _source_valid(
+        self, t: FrozenTrial, params: Key, record: dict[str, Any], space: BoxSpace
+    ) -> bool:
+        """Whether ``t`` evaluated (COMPLETE) or is evaluating the parameter vector ``params``."""
+        if t.system_attrs.get(CANCELLED_ATTR):
+            return False
+        if t.state == TrialState.COMPLETE:
+            return _trial_key(t) == params
+        return not t.state.is_finished() and self._proposal_key(t, record, space) == params
+
+    def _fills(
+        self,
+        trials: list[FrozenTrial],
+        record: dict[str, Any],
+        space: BoxSpace,
+        owners: dict[int, FrozenTrial],
+        done: dict[Key, int],
+        running: dict[Key, list[int]],
+        exclude: int,
+    ) -> dict[int, int]:
+        """Slot -> number of the trial whose value fills it (module doc, "Repeats").
+
+        A stored fill (``record["cached"]``) holds while its trial is COMPLETE with the slot's
+        values or still runs them, and wins over the slot's claimants; a slot without an owner
+        is filled by the lowest COMPLETE trial with its values, else by the lowest running one.
+        A COMPLETE source is preferred to a running one.
+        """
+        stored: dict[int, list[int]] = {}
+        for k, n in record.get("cached", []):
+            stored.setdefault(k, []).append(n)
+        fills: dict[int, int] = {}
+        for k, x in enumerate(record["state"]["positions"]):
+            params = _params_key(space.to_params(np.asarray(x, dtype=float)))
+            valid = [
+                n
+                for n in stored.get(k, ())
+                if n != exclude
+                and n < len(trials)
+                and self._source_valid(trials[n], params, record, space)
+            ]
+            known = [n for n in valid if trials[n].state == TrialState.COMPLETE]
+            free = k not in owners
+            if known:
+                fills[k] = known[0]
+            elif free and params in done:
+                fills[k] = done[params]
+            elif valid:
+                fills[k] = valid[0]
+            elif free and params in running:
+                fills[k] = running[params][0]
+        return fills
+
     def _evaluated(self, trial: FrozenTrial, space: BoxSpace) -> bool:
         """Whether the trial holds the values proposed to it (it evaluated its point)."""
         proposal = space.to_params(self._point(trial))
@@ -530,19 +748,33 @@ class PopulationSampler(BaseSampler):
         study: optuna.Study,
         record: dict[str, Any],
         owners: dict[int, FrozenTrial],
+        fills: dict[int, int],
         trials: list[FrozenTrial],
         space: BoxSpace,
     ) -> dict[str, Any]:
-        """Fold in completed pending owners, tell the generation and move (module doc)."""
-        order = [owners[k] for k in range(self.population_size)]
+        """Fold in completed pending values, tell the generation and move (module doc).
+
+        A filled slot is told its source's value, or, while the source runs, held like a
+        running owner (the fill moves on to ``g + 1``) or made pending like one.
+        """
         state = OptimizerState.from_dict(record["state"])
-        state.positions = np.array([self._point(t) for t in order])
+        for k, t in owners.items():
+            if k not in fills:
+                state.positions[k] = self._point(t)
         optimizer = self._make_optimizer().set_state(state)
-        still_pending = []
-        for number in record["pending"]:
-            t = trials[number]
+        still_pending: list[Any] = []
+        for entry in record["pending"]:
+            if isinstance(entry, dict):  # a filled slot: its source's value, at the slot's x
+                t, x = trials[entry["trial"]], np.asarray(entry["x"], dtype=float)
+                values = _params_key(space.to_params(x))
+                if not t.state.is_finished():
+                    still_pending.append(entry)
+                elif self._source_valid(t, values, record, space):
+                    optimizer.tell_late(entry["index"], x, _fitness(study, t))
+                continue
+            t = trials[entry]
             if not t.state.is_finished():
-                still_pending.append(number)
+                still_pending.append(entry)
             elif (
                 t.state == TrialState.COMPLETE
                 and not t.system_attrs.get(CANCELLED_ATTR)
@@ -550,33 +782,57 @@ class PopulationSampler(BaseSampler):
             ):
                 index = t.system_attrs[self._attr("slot")]["index"]
                 optimizer.tell_late(index, self._point(t), _fitness(study, t))
-        running = [k for k, t in enumerate(order) if not t.state.is_finished()]
-        f = np.array([np.inf if k in running else _fitness(study, t) for k, t in enumerate(order)])
-        if len(running) < len(order):  # the running owners stay where they are, in g + 1 too
+        sources = [
+            trials[fills[k]] if k in fills else owners[k] for k in range(self.population_size)
+        ]
+        running = [k for k, t in enumerate(sources) if not t.state.is_finished()]
+        f = np.array(
+            [np.inf if k in running else _fitness(study, t) for k, t in enumerate(sources)]
+        )
+        if len(running) < len(sources):  # the running ones stay where they are, in g + 1 too
             optimizer.tell(f, hold=running)
-            pending, carried = still_pending, [[k, order[k].number] for k in running]
+            pending = still_pending
+            carried = [[k, sources[k].number] for k in running if k not in fills]
+            cached = [[k, sources[k].number] for k in running if k in fills]
         else:  # all still run: move blind (or redraw) and fold their values in later
             optimizer.tell(f)
             if not np.isfinite(optimizer.get_state().best_f):
                 optimizer.redraw()  # nothing known yet: more initial points, not a junk move
-            pending, carried = still_pending + [order[k].number for k in running], []
+            pending = still_pending + [
+                {"index": k, "trial": sources[k].number, "x": state.positions[k].tolist()}
+                if k in fills
+                else sources[k].number
+                for k in running
+            ]
+            carried, cached = [], []
         return {
             **record,
             "state": optimizer.get_state().to_dict(),
             "pending": pending,
             "carried": carried,
+            "cached": cached,
+            "n_cached": record.get("n_cached", 0) + len(fills) - len(cached),
         }
 
     def _load(self, study: optuna.Study) -> dict[str, Any] | None:
         return study._storage.get_study_system_attrs(study._study_id).get(self._attr("state"))
 
     def _store(self, study: optuna.Study, record: dict[str, Any]) -> dict[str, Any]:
-        """Write ``record`` unless a newer one is stored; return the stored one (re-read)."""
+        """Write ``record`` unless a newer one is stored; return the stored one (re-read).
+
+        Fills of the stored generation are merged: the stored record gains ``record``'s."""
         current = self._load(study)
         version = (record["run"], record["state"]["generation"])
         if current is None or version > (current["run"], current["state"]["generation"]):
             study._storage.set_study_system_attr(study._study_id, self._attr("state"), record)
             current = self._load(study)
+        elif version == (current["run"], current["state"]["generation"]):
+            have = current.get("cached", [])
+            more = [e for e in record.get("cached", []) if e not in have]
+            if more and current["state"] == record["state"]:
+                merged = {**current, "cached": have + more}
+                study._storage.set_study_system_attr(study._study_id, self._attr("state"), merged)
+                current = self._load(study)
         assert current is not None
         return current
 

@@ -123,23 +123,38 @@ def _build(cfg: DictConfig, key: str) -> Any:
         raise ConfigError(path, f"{path}: {exc}") from None
 
 
-def check_model(model: Any, n_train: int) -> None:
-    """The plug-in protocol, the model's declared parameter constraints and its data needs."""
+def check_model(model: Any, n_train: int, path: str = "model") -> None:
+    """The plug-in protocol, the declared parameter constraints (of wrapped estimators too, as
+    ``model.model.*``), the model's own cross-parameter checks, and its data needs."""
     for method in ("fit", "predict"):
         if not callable(getattr(model, method, None)):
             raise ConfigError(
-                "model._target_",
-                f"model._target_ must build an estimator with fit(X, Y) and predict(X), got "
+                f"{path}._target_",
+                f"{path}._target_ must build an estimator with fit(X, Y) and predict(X), got "
                 f"{type(model).__name__} without {method}",
             )
     constraints = getattr(model, "_parameter_constraints", None)
     if constraints and hasattr(model, "get_params"):
+        params = model.get_params(deep=False)
         try:
-            check_params(type(model).__name__, constraints, model.get_params(deep=False))
+            check_params(type(model).__name__, constraints, params)
         except ParameterError as exc:
-            raise parameter_error("model", exc) from None
+            raise parameter_error(path, exc) from None
+        for name, value in params.items():  # wrapped estimators: the guard's, the hybrid's
+            if hasattr(value, "_parameter_constraints") and callable(getattr(value, "fit", None)):
+                check_model(value, n_train, f"{path}.{name}")
+        own = getattr(model, "_check_parameter_values", None)
+        if callable(own):
+            try:
+                own()
+            except (ValueError, TypeError) as exc:
+                first = str(exc).split(" ", 1)[0].split("=")[0].strip("':")
+                if first in params:  # "width_range must be ..." names its parameter
+                    key = f"{path}.{first}"
+                    raise ConfigError(key, f"{path}.{exc}") from None
+                raise ConfigError(path, f"{path}: {exc}") from None
     needed = getattr(model, "required_samples", None)
-    if callable(needed) and n_train < needed():
+    if path == "model" and callable(needed) and n_train < needed():
         raise ConfigError(
             "dataset.n_train",
             f"dataset.n_train={n_train} is too few for this model: {type(model).__name__} with "

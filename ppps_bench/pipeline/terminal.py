@@ -108,8 +108,9 @@ def print_result(out: Console, title: str, metrics: Mapping[str, float]) -> None
         f"{paper.PAPER_RESULTS['before/mean_position_error_mm']} -> "
         f"{paper.PAPER_RESULTS['after/mean_position_error_mm']} mm)"
     )
+    pct = metrics["improvement/mean_pose_pct"]
     out.print(
-        f"paper metric, mean pose accuracy improvement: {metrics['improvement/mean_pose_pct']:.2f} % "
+        f"paper metric, mean pose accuracy improvement: {pct:.2f} % "
         f"(paper {paper.PAPER_RESULTS['improvement/mean_pose_pct']} %; fragile: one axis with a "
         "tiny error before dominates it)",
         soft_wrap=True,

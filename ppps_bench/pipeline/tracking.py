@@ -13,6 +13,7 @@ with an end time by the next run started on the same host (tags ``host``, ``pid`
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import getpass
 import json
@@ -193,12 +194,14 @@ def ensure_experiment(client: Any, name: str, artifact_location: str | None) -> 
 
     experiment_id = _retry(get_or_create)
     default = client.get_experiment_by_name("Default")
-    if default is not None and name != "Default" and default.lifecycle_stage == "active":
-        if not client.search_runs([default.experiment_id], max_results=1):
-            try:
-                client.delete_experiment(default.experiment_id)
-            except Exception:  # another process deleted it first
-                pass
+    if (
+        default is not None
+        and name != "Default"
+        and default.lifecycle_stage == "active"
+        and not client.search_runs([default.experiment_id], max_results=1)
+    ):
+        with contextlib.suppress(Exception):  # another process deleted it first
+            client.delete_experiment(default.experiment_id)
     return experiment_id
 
 

@@ -68,23 +68,6 @@ from ppps_bench.report.tables import (
 NO_COMPENSATION = "NoCompensation"
 
 # ---------------------------------------------------------------- paper numbers (to move)
-# TODO(lead): these Fig. 12 numbers belong in ppps_bench/paper.py (one home for paper numbers);
-# they live here until then. Transcribed from §6.2 of the paper.
-#: the sentence of §6.2 that states them
-PAPER_FIG12_QUOTE = (
-    "The prediction error of the original RBF model is within 20%, with the largest overall "
-    "fluctuation range; the prediction error of the PSO-RBF model is within 12%, with a smaller "
-    "overall fluctuation range; and the prediction error of the WOA-RBF model is mostly "
-    "controlled within 10%, with the deviation value maintained below 0.02 mm for the output "
-    "values Δdx1 and Δdy2."
-)
-#: claimed relative prediction deviation per model config, percent
-PAPER_FIG12_RELATIVE_PCT = {"rbf": 20.0, "pso_rbf": 12.0, "woa_rbf": 10.0}
-#: claimed bound on ε for WOA-RBF on the drives below, mm
-PAPER_FIG12_EPS_MM = 0.02
-PAPER_FIG12_EPS_DRIVES = ("dx1", "dy2")
-
-
 @dataclass(frozen=True)
 class Preset:
     """The runs of one cell preset, grouped by model (leaderboard order), and their sweeps."""
@@ -422,16 +405,16 @@ def fig12_claims_section(
 ) -> str:
     """The paper's Fig. 12 claims (quoted) beside our deviations of the same models."""
     rows = []
-    for config, claim in PAPER_FIG12_RELATIVE_PCT.items():
+    for config, claim in paper.PAPER_FIG12_RELATIVE_PCT.items():
         label = find_group(preset.groups, config)
         if label is None:
             continue
         absolute = {d: eps[label][:, k] for k, d in enumerate(DRIVES)}
         rows.append(Fig12Ours(label, claim, rel[label].ravel(), absolute))
-    quote = f"The paper (§6.2, on Fig. 12): “{PAPER_FIG12_QUOTE}”"
+    quote = f"The paper (§6.2, on Fig. 12): “{paper.PAPER_FIG12_QUOTE}”"
     if not rows:
         return quote + " None of these models is in these runs, so the claims are not checked."
-    header, body = fig12_claims_table(rows, PAPER_FIG12_EPS_MM, PAPER_FIG12_EPS_DRIVES)
+    header, body = fig12_claims_table(rows, paper.PAPER_FIG12_EPS_MM, paper.PAPER_FIG12_EPS_DRIVES)
     against = "the noise-free drive error" if reference == "exact" else "the measured drive error"
     return "\n\n".join(
         [

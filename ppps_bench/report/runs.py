@@ -14,7 +14,7 @@ from __future__ import annotations
 import tempfile
 import time
 from collections.abc import Callable, Hashable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 from urllib.parse import unquote, urlparse
@@ -104,6 +104,8 @@ class Sweep:
     n_children: int
     n_finished: int
     cells: tuple[str, ...]
+    #: per parent run id: (finished children, all children, cells of its finished children)
+    per_parent: dict[str, tuple[int, int, tuple[str, ...]]] = field(default_factory=dict)
 
     @property
     def sweep_id(self) -> str:
@@ -235,18 +237,22 @@ def _when(ms: int) -> str:
 def describe_sweeps(sweeps: Iterable[Sweep]) -> str:
     """One line per parent run: sweep id, run name and id, start, children, kind, cells."""
     header = ("sweep_id", "parent run (id)", "started", "children", "kind", "cells")
-    rows = [
-        (
-            s.sweep_id,
-            f"{p.name} ({p.run_id})",
-            _when(p.start_time),
-            f"{s.n_finished} finished of {s.n_children}",
-            s.kind,
-            ",".join(s.cells),
-        )
-        for s in sweeps
-        for p in s.parents
-    ]
+    rows = []
+    for s in sweeps:
+        for p in s.parents:
+            finished, total, cells = s.per_parent.get(
+                p.run_id, (s.n_finished, s.n_children, s.cells)
+            )
+            rows.append(
+                (
+                    s.sweep_id,
+                    f"{p.name} ({p.run_id})",
+                    _when(p.start_time),
+                    f"{finished} finished of {total}",
+                    s.kind,
+                    ",".join(cells),
+                )
+            )
     widths = [max(len(str(x)) for x in col) for col in zip(header, *rows, strict=True)]
     return "\n".join(
         "  " + "  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip()
@@ -279,10 +285,18 @@ def _sweeps(
                 n_children=len(mine),
                 n_finished=sum(c.status == "FINISHED" for c in mine),
                 cells=tuple(sorted({c.cell for c in mine if c.status == "FINISHED"})),
+                per_parent={
+                    pid: _counts([c for c in mine if c.parent_run_id == pid]) for pid in ids
+                },
             )
         )
     start = {s.key: min((p.start_time for p in s.parents), default=0) for s in out}
     return sorted(out, key=lambda s: (-start[s.key], s.key))
+
+
+def _counts(runs: Sequence[RunRecord]) -> tuple[int, int, tuple[str, ...]]:
+    finished = [r for r in runs if r.status == "FINISHED"]
+    return len(finished), len(runs), tuple(sorted({r.cell for r in finished}))
 
 
 def unit_key(run: RunRecord) -> tuple[Hashable, ...]:
@@ -359,17 +373,8 @@ def select_runs(
             )
     _check_unique(finished, unit)
     used = _sweeps(pool, parents, dict.fromkeys(r.sweep_key for r in finished))
-    used = [
-        Sweep(
-            s.key,
-            s.parents,
-            s.kind,
-            s.n_children,
-            s.n_finished,
-            tuple(c for c in s.cells if c in wanted),
-        )
-        for s in used
-    ]
+    used = [replace(s, cells=tuple(c for c in s.cells if c in wanted)) for s in used]
+
     return Selection(
         experiment=experiment,
         runs=tuple(sorted(finished, key=lambda r: (r.cell, r.model_config, r.n_train, r.seed))),

@@ -19,7 +19,7 @@ def preset_names() -> tuple[str, ...]:
 
 @cache
 def preset(name: str) -> CellSpec:
-    """The :class:`CellSpec` of preset ``name`` (``paper``, ``none``, ``tracker``, ``compliant``)."""
+    """The :class:`CellSpec` of preset ``name``: ``paper``, ``none``, ``tracker``, ``compliant``."""
     names = preset_names()
     if name not in names:
         raise ValueError(f"cell must be one of {list(names)}, got {name!r}")

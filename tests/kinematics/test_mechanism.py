@@ -4,7 +4,6 @@ import warnings
 
 import numpy as np
 import pytest
-from synthetic import random_errors
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
@@ -21,6 +20,8 @@ from ppps_bench.kinematics.mechanism import (
 from ppps_bench.kinematics.rotations import rotation_and_derivatives
 from ppps_bench.kinematics.structural_errors import BLOCKS, error_names
 from ppps_bench.kinematics.workspace import WorkspaceError, WorkspaceWarning
+
+from synthetic import random_errors
 
 SIGNS = [(1, -1), (-1, -1), (-1, 1), (1, 1)]
 

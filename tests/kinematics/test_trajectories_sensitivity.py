@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from ppps_bench import paper
-from ppps_bench.kinematics.sensitivity import TERMS, sensitivity_study
 from ppps_bench.csv_io import FileFormatError
+from ppps_bench.kinematics.sensitivity import TERMS, sensitivity_study
 from ppps_bench.kinematics.trajectories import (
     load_csv,
     paper_eq20,
@@ -65,7 +65,7 @@ def test_csv_round_trip_and_errors(tmp_path):
     bad.write_text("x,y,z,a,b,c\n0,0,0,0,0,0\n")
     with pytest.raises(ValueError, match="header must be x,y,z,alpha,beta,gamma"):
         load_csv(bad)
-    with pytest.raises(FileFormatError, match="missing.csv: no such file"):
+    with pytest.raises(FileFormatError, match=r"missing\.csv: no such file"):
         load_csv(tmp_path / "missing.csv")
 
 

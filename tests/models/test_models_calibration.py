@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 from scipy.linalg import null_space
-from synthetic import drive_errors, random_errors, random_poses
 
 from ppps_bench.kinematics.mechanism import Actuation, Mechanism
 from ppps_bench.models import KinematicCalibration
+
+from synthetic import drive_errors, random_errors, random_poses
 
 
 @pytest.fixture(scope="module")

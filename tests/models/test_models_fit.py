@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 import torch
 from sklearn.base import clone
-from synthetic import synthetic_dataset
 
 import ppps_bench.models as models
 from ppps_bench.checks import check_params
@@ -29,6 +28,8 @@ from ppps_bench.models import (
     load_model,
     save_model,
 )
+
+from synthetic import synthetic_dataset
 
 FAST = {"population_size": 10, "max_iter": 20}
 

@@ -8,7 +8,6 @@ import joblib
 import numpy as np
 import pytest
 import torch
-from synthetic import synthetic_dataset
 
 from ppps_bench.models import (
     WOARBF,
@@ -24,6 +23,8 @@ from ppps_bench.models import (
 )
 from ppps_bench.models.mlp import build_mlp
 from ppps_bench.models.persistence import torch_state_bytes
+
+from synthetic import synthetic_dataset
 
 
 class Foreign:

@@ -3,11 +3,12 @@
 import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
-from synthetic import synthetic_dataset
 
 from ppps_bench.models import PSORBF, WOARBF, RBFNetwork
 from ppps_bench.models.metaheuristic_rbf import SearchLayout, population_fitness
 from ppps_bench.progress import reporting
+
+from synthetic import synthetic_dataset
 
 K, D, M = 6, 6, 6
 RIDGE = 1e-8

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 from sklearn.utils._param_validation import InvalidParameterError
-from synthetic import synthetic_dataset
 
 from ppps_bench.checks import ParameterError, check_params
 from ppps_bench.models import (
@@ -22,6 +21,8 @@ from ppps_bench.models import (
 from ppps_bench.models._scaling import validation_split
 from ppps_bench.models.rbf import greedy_centers
 from ppps_bench.simulation import make_cell
+
+from synthetic import synthetic_dataset
 
 FAST = {"population_size": 4, "max_iter": 2}
 GENERIC = [

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import optuna
 import pytest
+from optim_reference import assert_no_repeats, attr, reference, slot_of
 from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
 from optuna.trial import TrialState
 
@@ -40,26 +41,14 @@ def point(trial):
     return [trial.params["x0"], trial.params["x1"]]
 
 
-def attr(trial, sampler_cls, name):
-    """A trial system attr of the sampler; ``run`` and ``x`` are read from its slot claim."""
-    if name in ("run", "x"):
-        return trial.system_attrs.get(f"{sampler_cls.__name__}:slot", {}).get(name)
-    return trial.system_attrs.get(f"{sampler_cls.__name__}:{name}")
+def sphere_of(params):
+    return float(sphere(np.array([[params["x0"], params["x1"]]]))[0])
 
 
-def direct_points(opt_cls, inf_at=(), hold=(), gens=GENS, seed=0):
-    """Points of the direct optimizer, generation by generation: slots ``inf_at`` are told +inf
-    (``(generation, slot)`` pairs), slots ``hold`` (same form) are held running."""
-    opt = opt_cls(POP, gens, seed=seed, nan_policy="inf").start(LO, HI)
-    out = []
-    for g in range(gens):
-        X = opt.ask()
-        y = sphere(X)
-        held = [k for gg, k in hold if gg == g]
-        y[[k for gg, k in inf_at if gg == g] + held] = np.inf
-        out.append(X)
-        opt.tell(y, hold=held)
-    return np.array(out), opt
+def handed(opt_cls, gens=GENS, **kwargs):
+    """The direct optimizer's slots a sampler hands out (repeats are filled from earlier
+    trials); ``inf_at``: slots told +inf, ``hold(g, k)``: slots held running."""
+    return reference(opt_cls, sphere_of, SPACE, gens, max_iter=GENS, pop=POP, **kwargs)
 
 
 # ----- a worker process dies; Optuna's heartbeat fails its trial ---------------------------------
@@ -86,25 +75,19 @@ def test_dead_worker_is_failed_by_the_heartbeat_and_its_slot_counts_as_inf(tmp_p
             name = sampler_cls.__name__
             sampler = sampler_cls(POP, GENS, seed=123, search_space=SPACE)  # a new process
             study = optuna.load_study(study_name=name, storage=storage(), sampler=sampler)
-            study.optimize(objective, n_trials=POP * GENS - 3)  # fails stale trials first
+            ref = handed(opt_cls, inf_at=[(0, 2)])
+            study.optimize(objective, n_trials=len(ref.handed) - 3)  # fails stale trials first
             trials = study.trials
             assert trials[dead[name]].state == TrialState.FAIL
-            assert [attr(t, sampler_cls, "generation") for t in trials] == [
-                k // POP for k in range(POP * GENS)
-            ]
+            assert [slot_of(t, sampler_cls) for t in trials] == ref.slots()
             complete = [t for t in trials if t.state == TrialState.COMPLETE]
-            slots = [
-                (attr(t, sampler_cls, "generation"), attr(t, sampler_cls, "index"))
-                for t in complete
-            ]
-            assert len(set(slots)) == len(complete) == POP * GENS - 1
+            assert len({slot_of(t, sampler_cls) for t in complete}) == len(trials) - 1
             # exactly the direct optimizer's points with +inf at the dead slot, which is not
-            # evaluated again: no point repeats beyond the algorithm's own (leader) repeats
-            want, _ = direct_points(opt_cls, inf_at=[(0, 2)])
-            want = np.delete(want.reshape(-1, 2), 2, axis=0)
-            got = np.array([point(t) for t in complete])
-            np.testing.assert_array_equal(got, want)
-            assert len(np.unique(got, axis=0)) == len(np.unique(want, axis=0))
+            # evaluated again, and no point evaluated twice (repeats take earlier values)
+            np.testing.assert_array_equal(
+                [point(t) for t in complete], np.delete(ref.points(), 2, axis=0)
+            )
+            assert_no_repeats(trials)
             assert not sampler.fallback_counts
 
 
@@ -113,15 +96,12 @@ def test_running_trial_that_never_finishes_blocks_nothing(sampler_cls, opt_cls):
     study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=0, search_space=SPACE))
     study.optimize(objective, n_trials=2)
     study.ask(SPACE)  # slot 2 runs forever (no heartbeat): that individual stays put
-    study.optimize(objective, n_trials=POP * GENS - 3 - (GENS - 1))
+    ref = handed(opt_cls, hold=lambda g, k: k == 2)
+    study.optimize(objective, n_trials=len(ref.handed) - 2)
     complete = [t for t in study.trials if t.state == TrialState.COMPLETE]
-    assert [attr(t, sampler_cls, "generation") for t in complete] == [0] * (POP - 1) + [
-        g for g in range(1, GENS) for _ in range(POP - 1)
-    ]
-    want, _ = direct_points(opt_cls, hold=[(g, 2) for g in range(GENS)])
-    np.testing.assert_array_equal(
-        [point(t) for t in complete], np.delete(want, 2, axis=1).reshape(-1, 2)
-    )
+    assert [slot_of(t, sampler_cls) for t in complete] == ref.slots()
+    np.testing.assert_array_equal([point(t) for t in complete], ref.points())
+    assert_no_repeats(study.trials)
     assert not study.sampler.fallback_counts
 
 
@@ -133,12 +113,14 @@ def test_cancelled_trial_gives_its_slot_to_the_next_trial(sampler_cls, opt_cls):
     cancelled = study.ask(SPACE)  # slot 2; the budget is used up: the runner cancels it
     study._storage.set_trial_system_attr(cancelled._trial_id, CANCELLED_ATTR, True)
     study.tell(cancelled, state=TrialState.FAIL)
-    study.optimize(objective, n_trials=POP * GENS - 2)  # a later session
+    ref = handed(opt_cls)
+    study.optimize(objective, n_trials=len(ref.handed) - 2)  # a later session
     members = [t for t in study.trials if t.number != cancelled.number]
     assert attr(members[2], sampler_cls, "index") == 2
     assert point(members[2]) == point(cancelled)  # the same individual, no +inf wasted
-    want, _ = direct_points(opt_cls)
-    np.testing.assert_array_equal([point(t) for t in members], want.reshape(-1, 2))
+    assert [slot_of(t, sampler_cls) for t in members] == ref.slots()
+    np.testing.assert_array_equal([point(t) for t in members], ref.points())
+    assert_no_repeats(study.trials)
 
 
 @pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
@@ -151,13 +133,13 @@ def test_cancelled_carried_trial_gives_its_slot_to_the_next_trial(sampler_cls, o
     study._storage.set_trial_system_attr(gen0[-1]._trial_id, CANCELLED_ATTR, True)
     study.tell(gen0[-1], state=TrialState.FAIL)
     study.tell(nxt, objective(nxt))
-    study.optimize(objective, n_trials=POP * (GENS - 1) - 1)
+    ref = handed(opt_cls, hold=lambda g, k: (g, k) == (0, POP - 1))
+    study.optimize(objective, n_trials=len(ref.handed) - POP)
     members = [t for t in study.trials if t.number != gen0[-1].number]
-    assert point(members[2 * POP - 2]) == point(gen0[-1])  # slot 5 of generation 1: its point
-    want, _ = direct_points(opt_cls, hold=[(0, POP - 1)])
-    np.testing.assert_array_equal(
-        [point(t) for t in members], np.delete(want.reshape(-1, 2), POP - 1, axis=0)
-    )
+    slot5 = members[ref.slots().index((1, POP - 1))]
+    assert point(slot5) == point(gen0[-1])  # slot 5 of generation 1: its point
+    assert [slot_of(t, sampler_cls) for t in members] == ref.slots()
+    np.testing.assert_array_equal([point(t) for t in members], ref.points())
 
 
 @pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
@@ -169,12 +151,12 @@ def test_trial_that_fails_before_suggesting_its_values_gives_its_slot_back(sampl
         return float(sphere(np.array([[x0, trial.suggest_float("x1", LO[1], HI[1])]]))[0])
 
     study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=0, search_space=SPACE))
-    study.optimize(obj, n_trials=POP * GENS + 1, catch=(RuntimeError,))
+    ref = handed(opt_cls)
+    study.optimize(obj, n_trials=len(ref.handed) + 1, catch=(RuntimeError,))
     assert study.trials[2].state == TrialState.FAIL
     members = [t for t in study.trials if t.number != 2]
     assert attr(members[2], sampler_cls, "index") == 2
-    want, _ = direct_points(opt_cls)
-    np.testing.assert_array_equal([point(t) for t in members], want.reshape(-1, 2))
+    np.testing.assert_array_equal([point(t) for t in members], ref.points())
 
 
 # ----- search space changes and fallbacks --------------------------------------------------------
@@ -289,31 +271,42 @@ WORKER = textwrap.dedent(
     """
     import sys, time, warnings
     import optuna
-    from optuna.distributions import FloatDistribution
+    from optuna.distributions import FloatDistribution, IntDistribution
     from ppps_bench.optim import {cls}
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    space = {{"x0": FloatDistribution(-5.0, 5.0), "x1": FloatDistribution(-3.0, 4.0)}}
+    space = {space}
     study = optuna.load_study(
         study_name="p", storage=sys.argv[1], sampler={cls}(6, 20, seed=0, search_space=space)
     )
     def objective(trial):
-        x0, x1 = trial.suggest_float("x0", -5.0, 5.0), trial.suggest_float("x1", -3.0, 4.0)
+        x = [trial._suggest(name, d) for name, d in space.items()]
         time.sleep(0.01)
-        return (x0 - 1.0) ** 2 + (x1 - 1.0) ** 2
+        return sum((v - 1.0) ** 2 for v in x)
     with warnings.catch_warnings():
-        warnings.simplefilter("error", UserWarning)  # no fallback in any worker
+        warnings.simplefilter("error", UserWarning)  # no fallback in any worker, but ...
+        warnings.filterwarnings("ignore", message=".*reason 'repeats'")  # ... once converged
         study.optimize(objective, n_trials=int(sys.argv[2]))
     """
 )
+WORKER_SPACES = {
+    "float": '{"x0": FloatDistribution(-5.0, 5.0), "x1": FloatDistribution(-3.0, 4.0)}',
+    # on a grid: distinct points of the population round onto the same values
+    "discrete": '{"n": IntDistribution(-5, 5), "k": IntDistribution(0, 10, step=2)}',
+}
 
 
 @pytest.mark.parametrize(
-    "sampler_cls", [WOASampler, pytest.param(PSOSampler, marks=pytest.mark.slow)]
+    ("sampler_cls", "space"),
+    [
+        (WOASampler, "discrete"),
+        pytest.param(WOASampler, "float", marks=pytest.mark.slow),
+        pytest.param(PSOSampler, "float", marks=pytest.mark.slow),
+    ],
 )
-def test_processes_share_one_sqlite_study(tmp_path, sampler_cls):
-    url, n, workers = f"sqlite:///{tmp_path / 'shared.db'}", 15, 2
+def test_processes_share_one_sqlite_study(tmp_path, sampler_cls, space):
+    url, n, workers = f"sqlite:///{tmp_path / 'shared.db'}", 12, 3
     optuna.create_study(study_name="p", storage=url)
-    code = WORKER.format(cls=sampler_cls.__name__)
+    code = WORKER.format(cls=sampler_cls.__name__, space=WORKER_SPACES[space])
     root = Path(__file__).resolve().parents[2]
     procs = [
         subprocess.Popen([sys.executable, "-c", code, url, str(n)], cwd=root)
@@ -323,8 +316,12 @@ def test_processes_share_one_sqlite_study(tmp_path, sampler_cls):
     study = optuna.load_study(study_name="p", storage=url)
     trials = study.trials
     assert len(trials) == workers * n and all(t.state == TrialState.COMPLETE for t in trials)
-    slots = [(attr(t, sampler_cls, "generation"), attr(t, sampler_cls, "index")) for t in trials]
-    assert None not in {g for g, _ in slots}  # every trial came from a generation
+    slots = [slot_of(t, sampler_cls) for t in trials]
+    fallbacks = [t for t, slot in zip(trials, slots, strict=True) if slot is None]
+    assert all(attr(t, sampler_cls, "fallback") for t in fallbacks)  # converged: fell back
+    assert space == "discrete" or not fallbacks  # else every trial came from a generation
+    slots = [slot for slot in slots if slot is not None]
     counts = Counter(g for g, _ in slots)
-    assert max(counts) >= workers * n // POP - 1  # generations advanced with the trials
-    assert len(set(slots)) == len(trials)  # the claim protocol gives each slot one trial
+    assert max(counts) >= len(slots) // POP - 1  # generations advanced with the trials
+    assert len(set(slots)) == len(slots)  # the claim protocol gives each slot one trial
+    assert_no_repeats(trials)  # ... and each point one trial

@@ -12,6 +12,15 @@ import numpy as np
 import optuna
 import pytest
 from hydra.utils import instantiate
+from optim_reference import (
+    assert_no_repeats,
+    cached_entries,
+    record_of,
+    reference,
+    same_state,
+    slot_of,
+)
+from optim_reference import best_per_generation as best_of
 from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
 from optuna.trial import TrialState
 
@@ -48,55 +57,60 @@ def members(study, sampler_cls):
 
 
 def best_per_generation(study, sampler_cls):
-    key = sampler_cls.__name__
-    gens = {}
-    for t in members(study, sampler_cls):
-        v = t.value if t.state == TrialState.COMPLETE else math.inf
-        gens.setdefault(t.system_attrs[f"{key}:generation"], []).append(v)
-    full = [min(v) for g, v in sorted(gens.items()) if len(v) == POP]
-    return np.minimum.accumulate(full)
+    return best_of(study, sampler_cls, POP)
 
 
 def direct_history(opt_cls, f=sphere, gens=GENS, seed=0):
     return opt_cls(POP, gens, seed=seed, nan_policy="inf").minimize(f, LO, HI).history
 
 
+def sphere_of(params):
+    return float(sphere(np.array([[params["x0"], params["x1"]]]))[0])
+
+
+def ref_of(opt_cls, gens=GENS, max_iter=GENS, seed=0, f=sphere_of, **kwargs):
+    """The slots handed out in ``gens`` generations (repeats are filled, not handed out)."""
+    return reference(opt_cls, f, SPACE, gens, max_iter=max_iter, pop=POP, seed=seed, **kwargs)
+
+
 @pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
 def test_study_optimize_matches_direct_optimizer(sampler_cls, opt_cls):
+    ref = ref_of(opt_cls)
+    n = len(ref.handed)
+    assert ref.cached  # the optimizer repeats points (WOA leader's spiral, PSO zero velocity)
     study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=0, search_space=SPACE))
-    study.optimize(objective, n_trials=POP * GENS)
+    study.optimize(objective, n_trials=n)
     np.testing.assert_array_equal(best_per_generation(study, sampler_cls), direct_history(opt_cls))
     assert study.best_value == direct_history(opt_cls)[-1]
-    # trial k evaluates individual k % POP of generation k // POP
-    key = sampler_cls.__name__
-    assert [t.system_attrs[f"{key}:generation"] for t in study.trials] == [
-        k // POP for k in range(POP * GENS)
-    ]
-    assert [t.system_attrs[f"{key}:index"] for t in study.trials] == [
-        k % POP for k in range(POP * GENS)
-    ]
+    # trial k evaluates the k-th slot that does not repeat an earlier trial's point
+    assert [slot_of(t, sampler_cls) for t in study.trials] == ref.slots()
+    assert set(cached_entries(study, sampler_cls)) == set(ref.cached)
+    assert_no_repeats(study.trials)
 
 
 @pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
 def test_batched_ask_tell_matches_direct_optimizer(sampler_cls, opt_cls):
     study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=0, search_space=SPACE))
     opt = opt_cls(POP, GENS, seed=0).start(LO, HI)
-    for _ in range(GENS):
-        trials = [study.ask(SPACE) for _ in range(POP)]
+    ref = ref_of(opt_cls)
+    for g in range(GENS):
+        trials = [study.ask(SPACE) for _ in range(ref.per_generation(g))]  # its new points
         X = np.array([[t.params["x0"], t.params["x1"]] for t in trials])
-        np.testing.assert_array_equal(X, opt.ask())
-        y = sphere(X)
-        for t, v in zip(trials, y, strict=True):
-            study.tell(t, float(v))
-        opt.tell(y)
-
-
-def record_of(study, sampler_cls):
-    return study._storage.get_study_system_attrs(study._study_id)[f"{sampler_cls.__name__}:state"]
+        np.testing.assert_array_equal(X, [x for h, _, x, _ in ref.handed if h == g])
+        for t, x in zip(trials, X, strict=True):
+            study.tell(t, float(sphere(x[None])[0]))
+        opt.tell(sphere(opt.ask()))
+    study.ask(SPACE)  # closes the last generation
+    assert same_state(record_of(study, sampler_cls)["state"], opt.get_state())
+    assert_no_repeats(study.trials)
 
 
 def X_of(trials):
     return np.array([[t.params["x0"], t.params["x1"]] for t in trials])
+
+
+def rows(X, ks=None):
+    return {tuple(x) for k, x in enumerate(X) if ks is None or k in ks}
 
 
 @pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
@@ -114,24 +128,29 @@ def test_trial_beyond_the_population_closes_the_generation_and_carries_running_o
             study.tell(t, float(y0[k]))
     # slot `late` still runs: the next trial closes generation 0; that individual stays put
     opt.tell(np.where(np.arange(POP) == late, np.inf, y0), hold=[late])
-    gen1 = [study.ask(SPACE) for _ in range(POP - 1)]
     X1 = opt.ask()
+    source = {tuple(x): gen0[k].number for k, x in enumerate(X0) if k != late}
+    cached = [k for k in range(POP) if k != late and tuple(X1[k]) in source]
+    new = [k for k in range(POP) if k != late and k not in cached]
+    gen1 = [study.ask(SPACE) for _ in new]
     assert X1[late].tolist() == X0[late].tolist()
-    np.testing.assert_array_equal(X_of(gen1), np.delete(X1, late, axis=0))
+    np.testing.assert_array_equal(X_of(gen1), X1[new])
     attrs = [study.trials[t.number].system_attrs for t in gen1]
-    assert [(a[f"{key}:generation"], a[f"{key}:index"]) for a in attrs] == [
-        (1, k) for k in range(POP) if k != late
-    ]
+    assert [(a[f"{key}:generation"], a[f"{key}:index"]) for a in attrs] == [(1, k) for k in new]
     assert record_of(study, sampler_cls)["carried"] == [[late, gen0[late].number]]
+    # repeats of generation 0's completed points are filled with their values
+    assert record_of(study, sampler_cls)["cached"] == [[k, source[tuple(X1[k])]] for k in cached]
     # its value arrives during generation 1 and is told there
     study.tell(gen0[late], -1.0)
     y1 = sphere(X1)
-    for t, v in zip(gen1, np.delete(y1, late), strict=True):
-        study.tell(t, float(v))
+    for t, k in zip(gen1, new, strict=True):
+        study.tell(t, float(y1[k]))
     nxt = study.ask(SPACE)
     y1[late] = -1.0
     opt.tell(y1)
-    assert [nxt.params["x0"], nxt.params["x1"]] == opt.ask()[0].tolist()
+    X2 = opt.ask()
+    first = next(k for k, x in enumerate(X2) if tuple(x) not in rows(X0) | rows(X1))
+    assert [nxt.params["x0"], nxt.params["x1"]] == X2[first].tolist()
     assert opt.get_state().best_f == -1.0 == record_of(study, sampler_cls)["state"]["best_f"]
     assert record_of(study, sampler_cls)["carried"] == []
     assert not study.sampler.fallback_counts
@@ -139,33 +158,42 @@ def test_trial_beyond_the_population_closes_the_generation_and_carries_running_o
 
 @pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
 def test_all_owners_running_moves_blind_and_folds_their_values_in_later(sampler_cls, opt_cls):
+    # the first generation g >= 1 without repeats: a batch of POP trials takes all of it
+    ref = ref_of(opt_cls)
+    g = next(g for g in range(1, GENS) if ref.per_generation(g) == POP)
     study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=0, search_space=SPACE))
+    study.optimize(objective, n_trials=sum(ref.per_generation(h) for h in range(g)))
     opt = opt_cls(POP, GENS, seed=0, nan_policy="inf").start(LO, HI)
-    gen0 = [study.ask(SPACE) for _ in range(POP)]
-    for t in gen0:
-        study.tell(t, objective(t))
-    opt.tell(sphere(opt.ask()))
+    seen = set()
+    for _ in range(g):
+        seen |= rows(opt.ask())
+        opt.tell(sphere(opt.ask()))
     X1 = opt.ask()
-    gen1 = [study.ask(SPACE) for _ in range(POP)]  # a batch: all of generation 1 runs ...
+    gen1 = [study.ask(SPACE) for _ in range(POP)]  # a batch: all of generation g runs ...
     first2 = study.ask(SPACE)  # ... when this trial asks: a move without their values
     opt.tell(np.full(POP, np.inf))
     X2 = opt.ask()
+    seen |= rows(X1)
+    new2 = [k for k, x in enumerate(X2) if tuple(x) not in seen]
     np.testing.assert_array_equal(X_of(gen1), X1)
-    assert [first2.params["x0"], first2.params["x1"]] == X2[0].tolist()
+    assert [first2.params["x0"], first2.params["x1"]] == X2[new2[0]].tolist()
     assert record_of(study, sampler_cls)["pending"] == [t.number for t in gen1]
     y1 = sphere(X1)
     y1[3] = -1.0
     for t, v in zip(gen1, y1, strict=True):
         study.tell(t, float(v))
-    rest2 = [study.ask(SPACE) for _ in range(POP - 1)]
+    rest2 = [study.ask(SPACE) for _ in new2[1:]]
     y2 = sphere(X2)
-    for t, v in zip([first2, *rest2], y2, strict=True):
-        study.tell(t, float(v))
-    nxt = study.ask(SPACE)  # closes generation 2 after folding generation 1 in
+    for t, k in zip([first2, *rest2], new2, strict=True):
+        study.tell(t, float(y2[k]))
+    nxt = study.ask(SPACE)  # closes generation g + 1 after folding generation g in
     for k in range(POP):
         opt.tell_late(k, X1[k], y1[k])
     opt.tell(y2)
-    assert [nxt.params["x0"], nxt.params["x1"]] == opt.ask()[0].tolist()
+    seen |= rows(X2)
+    X3 = opt.ask()
+    new3 = [k for k, x in enumerate(X3) if tuple(x) not in seen]
+    assert [nxt.params["x0"], nxt.params["x1"]] == X3[new3[0]].tolist()
     assert record_of(study, sampler_cls)["state"]["best_f"] == -1.0
     assert record_of(study, sampler_cls)["pending"] == []
 
@@ -201,9 +229,13 @@ def test_n_jobs_4_every_trial_comes_from_a_generation(sampler_cls):
         time.sleep(0.001 * (1 + trial.number % 3))  # 4 trials really are in flight
         return value
 
-    study = optuna.create_study(sampler=sampler_cls(POP, gens, seed=0, search_space=SPACE))
+    # schedules over twice the trials: repeats filled from the cache also advance them, and a
+    # population that has converged for good would fall back to independent sampling
+    sampler = sampler_cls(POP, 2 * gens, seed=0, search_space=SPACE)
+    study = optuna.create_study(sampler=sampler)
     study.optimize(slow_objective, n_trials=POP * gens, n_jobs=4)
     trials = study.trials
+    assert_no_repeats(trials)
     slots = [(t.system_attrs[f"{key}:generation"], t.system_attrs[f"{key}:index"]) for t in trials]
     assert len(set(slots)) == len(trials)  # one trial per slot, none independent
     counts = Counter(g for g, _ in slots)
@@ -233,8 +265,13 @@ def test_failed_and_pruned_trials_count_as_inf(sampler_cls, opt_cls):
             return float("nan")  # Optuna marks it FAIL
         return float(sphere(x)[0])
 
+    def f_params(p):
+        return float(f_inf(np.array([[p["x0"], p["x1"]]]))[0])
+
+    ref = ref_of(opt_cls, seed=1, f=f_params)  # failed points fill nothing: evaluated again
     study = optuna.create_study(sampler=sampler_cls(POP, GENS, seed=1, search_space=SPACE))
-    study.optimize(obj, n_trials=POP * GENS)
+    study.optimize(obj, n_trials=len(ref.handed))
+    assert [slot_of(t, sampler_cls) for t in study.trials] == ref.slots()
     states = {t.state for t in study.trials}
     assert {TrialState.PRUNED, TrialState.FAIL, TrialState.COMPLETE} <= states
     np.testing.assert_array_equal(
@@ -253,11 +290,9 @@ def test_sqlite_resume_with_new_sampler_continues_generations(tmp_path, sampler_
     resumed = optuna.load_study(
         study_name="s", storage=url, sampler=sampler_cls(POP, gens, seed=99, search_space=SPACE)
     )
-    resumed.optimize(objective, n_trials=POP * gens - (POP + 3))
-    key = sampler_cls.__name__
-    assert [t.system_attrs[f"{key}:generation"] for t in resumed.trials] == [
-        k // POP for k in range(POP * gens)
-    ]
+    ref = ref_of(opt_cls, gens=gens, max_iter=gens)
+    resumed.optimize(objective, n_trials=len(ref.handed) - (POP + 3))
+    assert [slot_of(t, sampler_cls) for t in resumed.trials] == ref.slots()
     np.testing.assert_array_equal(
         best_per_generation(resumed, sampler_cls), direct_history(opt_cls, gens=gens)
     )
@@ -321,7 +356,9 @@ def test_inferred_search_space_starts_after_first_trial():
     study.optimize(objective, n_trials=1 + POP * 2)
     key = "PSOSampler:generation"
     assert key not in study.trials[0].system_attrs
-    assert [t.system_attrs[key] for t in study.trials[1:]] == [0] * POP + [1] * POP
+    gens = [t.system_attrs[key] for t in study.trials[1:]]
+    assert gens[:POP] == [0] * POP and gens == sorted(gens) and gens[-1] <= 2
+    assert len({slot_of(t, PSOSampler) for t in study.trials[1:]}) == 2 * POP
 
 
 @pytest.mark.parametrize("sampler_cls", [WOASampler, PSOSampler])
@@ -352,9 +389,8 @@ def test_maximize_is_negated_minimize():
     study = optuna.create_study(
         direction="maximize", sampler=WOASampler(POP, GENS, seed=0, search_space=SPACE)
     )
-    study.optimize(lambda t: -objective(t), n_trials=POP * GENS)
-    neg = -np.array([t.value for t in study.trials]).reshape(GENS, POP).max(axis=1)
-    np.testing.assert_array_equal(np.minimum.accumulate(neg), direct_history(WOA))
+    study.optimize(lambda t: -objective(t), n_trials=len(ref_of(WOA).handed))
+    np.testing.assert_array_equal(best_of(study, WOASampler, POP, sign=-1.0), direct_history(WOA))
 
 
 @pytest.mark.parametrize("search_space", [SPACE, None])
@@ -431,17 +467,10 @@ def test_lowest_numbered_trial_owns_a_duplicated_individual():
     study._storage.set_trial_state_values(dup_id, TrialState.COMPLETE, [-1000.0])
     for t in trials:
         study.tell(t, objective(t))
-    study.optimize(objective, n_trials=POP * (GENS - 1))
-    np.testing.assert_array_equal(best_per_generation_owned(study), direct_history(WOA))
-
-
-def best_per_generation_owned(study):
-    key = "WOASampler"
-    gens = {}
-    for t in members(study, WOASampler):
-        gen = gens.setdefault(t.system_attrs[f"{key}:generation"], {})
-        gen.setdefault(t.system_attrs[f"{key}:index"], t.value)
-    return np.minimum.accumulate([min(g.values()) for _, g in sorted(gens.items())])
+    study.optimize(objective, n_trials=len(ref_of(WOA).handed) - POP)
+    # the owner's value, never the duplicate's: as owner and as the source of later repeats
+    np.testing.assert_array_equal(best_per_generation(study, WOASampler), direct_history(WOA))
+    assert dup_id not in cached_entries(study, WOASampler).values()
 
 
 @pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)

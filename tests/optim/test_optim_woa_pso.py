@@ -299,14 +299,6 @@ def test_nan_policy():
 
 
 # ----- input checks: declared constraints, checked on construction -----------------------------
-BOOL_GAP = pytest.mark.xfail(
-    strict=True,
-    raises=TypeError,
-    reason="ppps_bench.checks.POSITIVE_INT is scikit-learn's Interval(Integral), which accepts "
-    "bools; numpy then fails with a TypeError when drawing the population",
-)
-
-
 @pytest.mark.parametrize("cls", OPTIMIZERS)
 @pytest.mark.parametrize(
     ("kwargs", "name", "allowed"),
@@ -314,7 +306,8 @@ BOOL_GAP = pytest.mark.xfail(
         ({"population_size": 0}, "population_size", "an int in the range [1, inf)"),
         ({"population_size": -3}, "population_size", "an int in the range [1, inf)"),
         ({"population_size": 2.5}, "population_size", "an int in the range [1, inf)"),
-        pytest.param({"population_size": True}, "population_size", "an int", marks=BOOL_GAP),
+        ({"population_size": True}, "population_size", "an int in the range [1, inf)"),
+        ({"max_iter": False}, "max_iter", "an int in the range [1, inf)"),
         ({"max_iter": 0}, "max_iter", "an int in the range [1, inf)"),
         ({"tol": float("nan")}, "tol", "a float in the range (-inf, inf) or None"),
         ({"stall_iter": 0}, "stall_iter", "or None"),

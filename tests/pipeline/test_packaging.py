@@ -26,7 +26,9 @@ def test_wheel_runs_smoke_from_any_directory(tmp_path):
     child_site = Path(
         subprocess.run(
             [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-            check=True, capture_output=True, text=True,
+            check=True,
+            capture_output=True,
+            text=True,
         ).stdout.strip()
     )
     # the dependencies come from this environment's site-packages as a plain path entry, so its
@@ -41,7 +43,10 @@ def test_wheel_runs_smoke_from_any_directory(tmp_path):
     elsewhere.mkdir()
     where = subprocess.run(
         [str(python), "-c", "import ppps_bench, ppps_bench.conf; print(ppps_bench.conf.__file__)"],
-        check=True, capture_output=True, text=True, cwd=elsewhere,
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=elsewhere,
     ).stdout
     assert where.startswith(str(child_site)), where  # the wheel, not this checkout
     proc = subprocess.run(

@@ -56,7 +56,8 @@ def test_metrics_are_bit_identical(case, tmp_path):
 
 def test_kinematic_calibration_on_the_paper_cell_is_exact(tmp_path):
     """Without noise the identification is exact: only Newton round-off is left (< 1e-9 mm)."""
-    cfg = compose([f"paths.root_dir={tmp_path}", "tracking=off", "+experiment=kinematic_calibration"])
+    overrides = ["tracking=off", "+experiment=kinematic_calibration"]
+    cfg = compose([f"paths.root_dir={tmp_path}", *overrides])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         metrics = run_config(cfg).score.metrics

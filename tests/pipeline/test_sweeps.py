@@ -108,7 +108,7 @@ def test_killed_study_resumes_to_exactly_its_budget(tmp_path):
 
 
 def test_workers_started_together_share_one_new_study(tmp_path):
-    """Three workers at the same instant: one study, the budget split, a folder and a parent each."""
+    """Three workers at once: one study, the budget split, a folder and a parent each."""
     args = [*STUDY, "hydra.sweeper.n_trials=6"]
     workers = [start(tmp_path, *args) for _ in range(3)]
     for w in workers:

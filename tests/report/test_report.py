@@ -290,6 +290,7 @@ def test_harm_sentence_names_each_model_above_before():
     bad = good.copy()
     bad[:2, 0] = 3.0  # x above before at 2 poses
     bad[4, 3] = -2.0  # |α| above at 1 pose
+    bad[3, 1] = -1.0  # |y| equal to before: not above
     text = report.harm_sentence(before, {"good": good, "bad": bad})
     assert "**bad** (x: 2, α: 1 of 5 poses)" in text and "good" not in text
     assert report.harm_sentence(before, {"good": good}).startswith("No model's after curve")

@@ -122,3 +122,23 @@ def test_groups_follow_the_leaderboard_and_disambiguate_labels():
     groups = group_by_model(twins)
     assert list(groups) == ["polynomial ridge [poly2]", "polynomial ridge [linear]"]
     assert find_group(groups, "linear") == "polynomial ridge [linear]"
+
+
+def test_candidates_list_each_parent_with_its_own_children():
+    runs = [
+        child("woa", 0, "A", cell="paper"),
+        child("woa", 1, "A", cell="paper"),
+        child("woa", 0, "A", cell="tracker"),
+        child("woa", 0, "B", cell="tracker"),
+    ]
+    both = parents("A", cells=("paper", "tracker")) | parents("B")
+    with pytest.raises(SweepAmbiguity) as err:
+        select_runs(runs, both, experiment="exp")
+    lines = str(err.value).splitlines()
+    a_tracker = next(line for line in lines if "p-A-tracker" in line)
+    a_paper = next(line for line in lines if "p-A-paper" in line)
+    assert "1 finished of 1" in a_tracker and a_tracker.rstrip().endswith("tracker")
+    assert "2 finished of 2" in a_paper and a_paper.rstrip().endswith("paper")
+    assert "cell(s) tracker;" in str(err.value)  # paper has one sweep: not ambiguous
+    sel = select_runs(runs, both, experiment="exp", cells=["paper"])
+    assert sel.sweep_ids == ["A"] and len(sel.runs) == 2

@@ -12,10 +12,10 @@ from ppps_bench.kinematics.mechanism import Mechanism
 from ppps_bench.kinematics.trajectories import paper_eq20, paper_eq20_feasible
 from ppps_bench.models import NoCompensation, Oracle
 from ppps_bench.simulation.cell import Cell, CellSpec, make_cell
-from ppps_bench.simulation.presets import preset
 from ppps_bench.simulation.compliance import ColumnCompliance, support_shares
 from ppps_bench.simulation.datasets import DatasetSpec, DatasetWarning, build_dataset
 from ppps_bench.simulation.error_distributions import BlockDistribution, ErrorDistribution
+from ppps_bench.simulation.presets import preset
 from ppps_bench.simulation.scoring import pose_metrics, score_compensation
 from ppps_bench.simulation.tracker import LaserTracker, fit_rigid
 
@@ -26,8 +26,8 @@ def traj():
 
 
 def test_oracle_compensates_to_newton_tolerance(traj):
-    for preset in ("paper", "compliant"):
-        cell = make_cell(preset, 1)
+    for name in ("paper", "compliant"):
+        cell = make_cell(name, 1)
         m = score_compensation(cell, Oracle(cell), traj)
         assert m["before/mean_position_error_mm"] > 0.01
         for axis in POSE_AXES:
@@ -76,11 +76,11 @@ def test_error_distribution_kinds_and_chain_overrides():
     assert big.dM.std() > 0
     with pytest.raises(ValueError, match=r"ErrorDistribution\.blocks must be blocks among .* 'dQ'"):
         ErrorDistribution({"dQ": {"kind": "normal", "scale": 1}})
-    with pytest.raises(ValueError, match="BlockDistribution.kind must be a str among"):
+    with pytest.raises(ValueError, match=r"BlockDistribution\.kind must be a str among"):
         BlockDistribution("cauchy", 1.0)
     with pytest.raises(ValueError, match=r"ErrorDistribution\.blocks\.dM\.scale .* got nan"):
         ErrorDistribution({"dM": {"kind": "fixed", "scale": float("nan")}})
-    with pytest.raises(ValueError, match="ErrorDistribution.chains must be chains 1, 2, 3 or 4"):
+    with pytest.raises(ValueError, match=r"ErrorDistribution\.chains must be chains 1, 2, 3 or 4"):
         ErrorDistribution(chains={5: {}})
 
 
@@ -140,11 +140,17 @@ def test_delta_d_is_drive_error_at_measured_pose(traj):
     np.testing.assert_array_equal(lit.X, lit.ideal)
 
 
-def test_dataset_box_covers_trajectory_and_warns_when_not(traj):
+def test_dataset_box_is_the_papers_trajectory_region_and_warns_when_not(traj):
+    """The box comes from the paper's Eq. 20, never from the trajectory given: the same data
+    whatever trajectory is verified (DESIGN.md §9)."""
+    eq20 = paper_eq20()
     ds = build_dataset(make_cell("paper", 0), seed=0, trajectory=traj)
-    lo, hi = traj.min(axis=0), traj.max(axis=0)
+    lo, hi = eq20.min(axis=0), eq20.max(axis=0)
     pad = 0.1 * (hi - lo)
     assert np.all(ds.ideal >= lo - pad - 1e-9) and np.all(ds.ideal <= hi + pad + 1e-9)
+    assert np.all(ds.ideal.min(axis=0) < lo + pad) and np.all(ds.ideal.max(axis=0) > hi - pad)
+    other = build_dataset(make_cell("paper", 0), seed=0, trajectory=traj[:50] * 0.5 + 1.0)
+    np.testing.assert_array_equal(other.delta_d, ds.delta_d)
     small = DatasetSpec(box=[[0, 0, 1055, 0, 0, 0], [10, 10, 1060, 0.1, 0.1, 0.1]])
     with pytest.warns(DatasetWarning, match="outside the sampled dataset box"):
         build_dataset(make_cell("paper", 0), small, seed=0, trajectory=traj)
