@@ -18,7 +18,8 @@ README commands do not install. In a temporary root it
    * ``<out>/mlflow_compare.png``: the compare page of the three children,
      ``#/compare-runs?runs=[...]&experiments=[...]``, with "Show diff only" on for parameters
      and tags, the visualizations and artifacts sections folded, and the metrics table
-     scrolled to ``after/mean_position_error_mm``;
+     scrolled so that ``after/mean_attitude_error_deg`` and ``after/mean_position_error_mm``
+     are its first rows (their values on the page are checked against the tracking store);
    * ``<out>/mlflow_runs.png``: the experiment's runs table
      ``#/experiments/<id>/runs``, the sweep parent expanded, with the seed, the model and the
      headline metrics as columns.
@@ -34,6 +35,8 @@ localStorage keys before the page loads (``mlflow.workflowType_v1``,
 runs table's ``MLflowLocalStorage-1.1-ExperimentPage-["<id>"]-ReactComponentState``), passes
 ``workflowType=machine_learning`` in the URL, waits until the run names and metrics are in the
 page, and fails if they are not or if the page shows an error.
+
+Takes about 1.5 min on 2 cores (sweep ~35 s, server start ~25 s, each screenshot ~8 s).
 """
 
 from __future__ import annotations
@@ -62,7 +65,6 @@ DEFAULT_OUT = REPO / "reports" / "screenshots"
 N_SEEDS = 3
 MODEL = "woa_rbf"
 EXPERIMENT = "smoke"
-WIDTH = 1600
 MAX_PNG_BYTES = 500_000
 CHROMIUM_FLAGS = [
     "--headless",
@@ -86,15 +88,15 @@ ERROR_PHRASES = [
     "Failed to load",
 ]
 # The runs table's columns (MLflow column ids: attributes.`X`, params.`X`, metrics.`X`, tags.`X`).
-RUNS_COLUMNS = [
-    "tags.`model`",
-    "params.`seed`",
-    "metrics.`before/mean_position_error_mm`",
-    "metrics.`after/mean_position_error_mm`",
-    "metrics.`after/mean_attitude_error_deg`",
-    "metrics.`improvement/mean_pose_pct`",
-    "metrics.`fit_seconds`",
-]
+RUNS_COLUMNS = {  # column id: width in px
+    "tags.`model`": 90,
+    "params.`seed`": 90,
+    "metrics.`before/mean_position_error_mm`": 200,
+    "metrics.`after/mean_position_error_mm`": 200,
+    "metrics.`after/mean_attitude_error_deg`": 200,
+    "metrics.`improvement/mean_pose_pct`": 190,
+    "metrics.`fit_seconds`": 110,
+}
 
 
 def find_chromium() -> str:
@@ -209,12 +211,11 @@ class Chromium:
     JSON text ended by a NUL byte; a small ``sh`` wrapper maps our stdin/stdout pipes there.
     """
 
-    def __init__(self, binary: str, workdir: Path, height: int) -> None:
-        self.width, self.height = WIDTH, height
+    def __init__(self, binary: str, workdir: Path, width: int, height: int) -> None:
         profile = Path(tempfile.mkdtemp(prefix="chromium-profile-", dir=workdir))
         self.log_path = workdir / "chromium.log"
         flags = [*CHROMIUM_FLAGS, f"--user-data-dir={profile}",
-                 f"--window-size={WIDTH},{height}", "about:blank"]  # fmt: skip
+                 f"--window-size={width},{height}", "about:blank"]  # fmt: skip
         with self.log_path.open("a") as log:
             self.proc = subprocess.Popen(
                 ["sh", "-c", 'exec "$@" 3<&0 4>&1 </dev/null >&2', "sh", binary, *flags],
@@ -231,7 +232,7 @@ class Chromium:
         self.send("Page.enable")
         self.send(
             "Emulation.setDeviceMetricsOverride",
-            {"width": WIDTH, "height": height, "deviceScaleFactor": 1, "mobile": False},
+            {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False},
         )
 
     def send(
@@ -456,7 +457,7 @@ def shoot_compare(
     )
     if "Parameters - Show diff only=true" not in switches:
         raise RuntimeError(f"compare page: diff-only switches are {switches}")
-    browser.wait_for_text(["Show diff only"], timeout=5)  # no error banner since
+    browser.wait_for_text(["Show diff only"], timeout=5)  # again: no error text after the clicks
     return url, browser.screenshot(png)
 
 
@@ -465,8 +466,10 @@ def shoot_runs(
 ) -> tuple[str, int]:
     ui_state = {
         "runsExpanded": {parent: True},
-        "selectedColumns": RUNS_COLUMNS,
-        "columnWidths": {"attributes.`Run Name`": 240, **{c: 150 for c in RUNS_COLUMNS[2:]}},
+        "selectedColumns": list(RUNS_COLUMNS),
+        # the UI applies a stored width only to a column named in columnOrder
+        "columnOrder": ["attributes.`Run Name`", "runDateAndNestInfo", "duration", *RUNS_COLUMNS],
+        "columnWidths": {"attributes.`Run Name`": 240, **RUNS_COLUMNS},
     }
     key = "MLflowLocalStorage-1.1-ExperimentPage-{}-ReactComponentState".format(
         json.dumps([exp_id], separators=(",", ":"))
@@ -500,18 +503,18 @@ def main(argv: list[str] | None = None) -> int:
             print(f"runs: experiment {EXPERIMENT!r} id {exp_id}, sweep parent {parent}, "
                   f"children {', '.join(f'{name} ({rid})' for rid, name in runs)}")  # fmt: skip
             shots = []
-            for name, height, shoot, extra in [
-                ("mlflow_compare.png", 1300, shoot_compare, ()),
-                ("mlflow_runs.png", 560, shoot_runs, (parent,)),
+            for name, width, height, shoot, extra in [
+                ("mlflow_compare.png", 1600, 1300, shoot_compare, ()),
+                ("mlflow_runs.png", 1900, 420, shoot_runs, (parent,)),
             ]:
                 png = out / name
-                browser = Chromium(chromium, root, height)
+                browser = Chromium(chromium, root, width, height)
                 try:
                     url, size = shoot(browser, base, exp_id, *extra, runs, png)
                 finally:
                     browser.close()
                 shots.append((png, url, size))
-                print(f"shot: {url}\n   -> {png} ({size / 1000:.0f} kB, {WIDTH}x{height})")
+                print(f"shot: {url}\n   -> {png} ({size / 1000:.0f} kB, {width}x{height})")
                 if size > MAX_PNG_BYTES:
                     print(f"warning: {png.name} is over {MAX_PNG_BYTES / 1000:.0f} kB")
     finally:

@@ -96,7 +96,7 @@ class GPCompensator(Compensator):
 
     def __init__(
         self,
-        kernel: str = "rbf",
+        kernel: str = "linear+rbf",
         nu: float = 2.5,
         multi_output: str = "shared",
         length_scale_bounds: tuple[float, float] = (1e-2, 1e4),

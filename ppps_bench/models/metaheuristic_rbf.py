@@ -13,11 +13,25 @@ Dimension ``6K + (1 | K)`` (+ ``6(K+1)`` literal). Otherwise the weights of ever
 are the ridge least-squares solution (the paper's "allowing the network model to obtain
 optimal weights"). Fitness = MSE (Eq. 19) over all samples and the six standardized outputs,
 on the training split (``fitness="train"``) or, with weights solved on the rest, on an inner
-validation split (``"validation"``). The whole population is scored in one batched call
-(:func:`population_fitness`): design matrices (pop, n, K+1), batched ridge solves
-(pop, K+1, K+1), with BLAS limited to one thread while the search runs (these small batched
-products are several times slower with OpenBLAS threading). After the search the weights
-are solved once more on all training samples.
+validation split (``"validation"``).
+
+The whole population is scored in one batched torch float64 computation
+(:class:`PopulationFitness`, built once per search; :func:`population_fitness` is one call of
+it), on one thread:
+
+* exponents by one batched product ``[z, ||z||^2, 1] @ [-2 s c^T; s; s ||c||^2]`` with
+  ``s = -1 / (2 sigma^2)`` per unit and a zero column for the bias, then the floor and the
+  exponential in place: the design matrices (pop, n, K+1) in three passes over memory, not
+  eight;
+* Gram matrices and right-hand sides (pop, K+1, K+1 | m), the relative ridge, batched Cholesky
+  solves (LU through NumPy for any candidate whose Cholesky fails);
+* the residual ``Phi W - U`` (one batched product, one subtraction in place), its squared mean.
+
+Work buffers are reused from one population to the next; every tensor that reaches MKL is
+allocated by torch (64-byte aligned), so a run repeats bit for bit. The arithmetic equals the
+per-network formulas of :mod:`.rbf` up to round-off. After the search the weights are solved
+once more on all training samples with :func:`~.rbf.ridge_weights` (NumPy float64), and the
+fitted network predicts with :func:`~.rbf.rbf_predict`.
 """
 
 from __future__ import annotations
@@ -27,6 +41,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
+import torch
 from threadpoolctl import threadpool_limits
 
 from ppps_bench.checks import (
@@ -41,8 +56,16 @@ from ppps_bench.checks import (
 from ppps_bench.models._scaling import min_samples_for_split, validation_split
 from ppps_bench.models._state import check_arrays, check_int
 from ppps_bench.models.base import check_positive_range
-from ppps_bench.models.rbf import RBFBase, diameter, gaussian_design, haykin_width, ridge_weights
-from ppps_bench.optim import PSO, WOA, PopulationOptimizer
+from ppps_bench.models.mlp import torch_threads
+from ppps_bench.models.rbf import (
+    EXP_FLOOR,
+    RBFBase,
+    diameter,
+    gaussian_design,
+    haykin_width,
+    ridge_weights,
+)
+from ppps_bench.optim import DEFAULTS, PSO, WOA, PopulationOptimizer
 
 WIDTH_MODES = ("global", "per_unit")
 FITNESS_MODES = ("train", "validation")
@@ -93,6 +116,117 @@ class SearchLayout:
         return np.concatenate(parts_lo), np.concatenate(parts_hi)
 
 
+def _tensor(a: np.ndarray) -> torch.Tensor:
+    """A torch-owned float64 copy of ``a`` (C order, 64-byte aligned)."""
+    return torch.tensor(np.asarray(a, dtype=np.float64))
+
+
+def _augmented(Z: np.ndarray) -> torch.Tensor:
+    """``[z, ||z||^2, 1]`` (n, d + 2): the left factor of the batched exponent product."""
+    z = _tensor(Z)
+    return torch.cat([z, (z * z).sum(1, keepdim=True), torch.ones(len(z), 1, dtype=z.dtype)], 1)
+
+
+class _Buffers:
+    """Work arrays of one population size, reused by every call of that size."""
+
+    def __init__(self, pop: int, layout: SearchLayout, n_fit: int, n_eval: int | None) -> None:
+        k1, f64 = layout.n_centers + 1, torch.float64
+        # column K stays zero: exponent 0, exp(0) = 1 exactly, the bias column of Phi
+        self.coef = torch.zeros(pop, layout.n_in + 2, k1, dtype=f64)
+        self.phi_fit = torch.empty(pop, n_fit, k1, dtype=f64)
+        self.phi_eval = None if n_eval is None else torch.empty(pop, n_eval, k1, dtype=f64)
+        self.resid = torch.empty(pop, n_fit if n_eval is None else n_eval, layout.n_out, dtype=f64)
+
+
+class PopulationFitness:
+    """:func:`population_fitness` on fixed data, as a callable ``positions (pop, size) -> (pop,)``.
+
+    Built once per search (module doc): the augmented inputs and the targets become torch
+    float64 tensors here, and the design, coefficient and residual buffers are reused from
+    one population to the next (one set per population size). Each call runs on one torch
+    thread (restored after) and returns a new float64 array. Not thread-safe: one search,
+    one instance.
+    """
+
+    def __init__(
+        self,
+        layout: SearchLayout,
+        Z_fit: np.ndarray,
+        U_fit: np.ndarray,
+        ridge: float,
+        Z_eval: np.ndarray | None = None,
+        U_eval: np.ndarray | None = None,
+    ) -> None:
+        self.layout = layout
+        self.ridge = float(ridge)
+        self._z_fit, self._u_fit = _augmented(Z_fit), _tensor(U_fit)
+        if Z_eval is None or U_eval is None:
+            self._z_eval = self._u_eval = None
+        else:
+            self._z_eval, self._u_eval = _augmented(Z_eval), _tensor(U_eval)
+        self._buffers: dict[int, _Buffers] = {}
+
+    def __call__(self, positions: np.ndarray) -> np.ndarray:
+        layout = self.layout
+        x = _tensor(positions)
+        if x.ndim != 2 or x.shape[1] != layout.size:
+            raise ValueError(
+                f"positions must have shape (pop, {layout.size}), got {tuple(x.shape)}"
+            )
+        pop = x.shape[0]
+        n_eval = None if self._z_eval is None else self._z_eval.shape[0]
+        buf = self._buffers.get(pop)
+        if buf is None:
+            buf = self._buffers[pop] = _Buffers(pop, layout, self._z_fit.shape[0], n_eval)
+        with torch_threads(1):
+            self._coefficients(x, buf.coef)
+            phi = self._design(self._z_fit, buf.coef, buf.phi_fit)
+            w_end = layout.n_centers * layout.n_in + layout.n_widths
+            if layout.literal:
+                W = x[:, w_end:].reshape(pop, layout.n_centers + 1, layout.n_out)
+            else:
+                W = self._solve(phi, self._u_fit.expand(pop, -1, -1))
+            u = self._u_fit
+            if buf.phi_eval is not None:
+                assert self._z_eval is not None and self._u_eval is not None
+                phi, u = self._design(self._z_eval, buf.coef, buf.phi_eval), self._u_eval
+            resid = torch.bmm(phi, W, out=buf.resid).sub_(u)
+            sse = resid.view(pop, -1).square_().sum(1)
+        return sse.div_(resid.shape[1] * resid.shape[2]).numpy()
+
+    def _coefficients(self, x: torch.Tensor, coef: torch.Tensor) -> None:
+        """Right factor (pop, d + 2, K + 1) of the exponent product (module doc), in ``coef``."""
+        k, d = self.layout.n_centers, self.layout.n_in
+        c_end = k * d
+        centers = x[:, :c_end].view(-1, k, d)
+        s = x[:, c_end : c_end + self.layout.n_widths].mul(-2.0).exp_().mul_(-0.5)  # -1/(2s^2)
+        torch.mul(centers.transpose(1, 2), (s * -2.0)[:, None, :], out=coef[:, :d, :k])
+        coef[:, d, :k] = s
+        coef[:, d + 1, :k] = (centers * centers).sum(2) * s
+
+    @staticmethod
+    def _design(z_aug: torch.Tensor, coef: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+        """``Phi`` (pop, n, K + 1): exp of the exponents, clamped to ``[-EXP_FLOOR, 0]``."""
+        torch.matmul(z_aug, coef, out=out)
+        return out.clamp_(-EXP_FLOOR, 0.0).exp_()
+
+    def _solve(self, phi: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """Ridge weights (pop, K + 1, m) as :func:`~.rbf.ridge_weights`, by Cholesky."""
+        phi_t = phi.transpose(1, 2)
+        gram = torch.bmm(phi_t, phi)
+        rhs = torch.bmm(phi_t, u)
+        diag = gram.diagonal(dim1=1, dim2=2)
+        lam = diag.sum(1).mul_(self.ridge).div_(gram.shape[-1])
+        diag.add_(lam[:, None])
+        chol, info = torch.linalg.cholesky_ex(gram)
+        W = torch.cholesky_solve(rhs, chol)
+        bad = torch.nonzero(info).flatten()
+        if len(bad):  # not positive definite in floating point (a tiny ridge): LU with pivoting
+            W[bad] = torch.from_numpy(np.linalg.solve(gram[bad].numpy(), rhs[bad].numpy()))
+        return W
+
+
 def population_fitness(
     positions: np.ndarray,
     layout: SearchLayout,
@@ -105,18 +239,10 @@ def population_fitness(
     """MSE (Eq. 19) of every network of the population, (pop,), in one batched computation.
 
     Weights are solved by ridge least squares on ``(Z_fit, U_fit)`` (unless the layout is
-    literal); the MSE is taken on ``(Z_eval, U_eval)``, default the fitting samples.
+    literal); the MSE is taken on ``(Z_eval, U_eval)``, default the fitting samples. One call
+    of :class:`PopulationFitness`; a search builds that once and calls it per iteration.
     """
-    centers, sigma, weights = layout.decode(positions)
-    Phi_fit = gaussian_design(Z_fit, centers, sigma)
-    if weights is None:
-        weights = ridge_weights(Phi_fit, U_fit, ridge)
-    if Z_eval is None or U_eval is None:
-        Phi_eval, U_eval = Phi_fit, U_fit
-    else:
-        Phi_eval = gaussian_design(Z_eval, centers, sigma)
-    resid = Phi_eval @ weights - U_eval
-    return (resid * resid).mean(axis=(-2, -1))
+    return PopulationFitness(layout, Z_fit, U_fit, ridge, Z_eval, U_eval)(positions)
 
 
 class MetaheuristicRBF(RBFBase):
@@ -128,8 +254,9 @@ class MetaheuristicRBF(RBFBase):
         fitness: ``"train"`` (MSE on the training split, the paper) or ``"validation"``.
         validation_fraction: share of the training samples held out for ``"validation"``.
         paper_literal: also search the output weights instead of solving for them.
-        population_size, max_iter, tol: optimizer settings (paper: 50, 500, 1e-5); ``tol``
-            applies to the MSE in standardized units; ``None`` runs all iterations.
+        population_size, max_iter, tol: optimizer settings, default
+            :data:`ppps_bench.optim.DEFAULTS` (the paper's 50, 500, 1e-5); ``tol`` applies to
+            the MSE in standardized units; ``None`` runs all iterations.
         ridge: relative ridge of the weight solve (see :mod:`.rbf`).
         width_range: sigma box as multiples of Haykin's width of the data diameter.
         weight_bound: weight box half-width (standardized outputs), ``paper_literal`` only.
@@ -167,9 +294,9 @@ class MetaheuristicRBF(RBFBase):
         fitness: str = "train",
         validation_fraction: float = 0.2,
         paper_literal: bool = False,
-        population_size: int = 50,
-        max_iter: int = 500,
-        tol: float | None = 1e-5,
+        population_size: int = DEFAULTS["population_size"],
+        max_iter: int = DEFAULTS["max_iter"],
+        tol: float | None = DEFAULTS["tol"],
         ridge: float = 1e-8,
         width_range: tuple[float, float] = (0.1, 10.0),
         weight_bound: float = 10.0,
@@ -240,10 +367,10 @@ class MetaheuristicRBF(RBFBase):
         else:
             data = (Z, U, self.ridge)
         lower, upper = layout.bounds(Z, tuple(self.width_range), self.weight_bound)
-        with threadpool_limits(1, user_api="blas"):  # tiny batched BLAS calls: 1 thread is faster
-            res = self.make_optimizer().minimize(  # it reports progress per iteration
-                lambda x: population_fitness(x, layout, *data), lower, upper
-            )
+        fitness = PopulationFitness(layout, *data)
+        # small batched products: one thread is faster, and reductions repeat bit for bit
+        with threadpool_limits(1, user_api="blas"), torch_threads(1):
+            res = self.make_optimizer().minimize(fitness, lower, upper)  # reports per iteration
         centers, sigma, weights = layout.decode(res.best_x[None])
         self.centers_ = centers[0]
         self.sigma_ = np.broadcast_to(sigma[0], (k,)).copy()

@@ -5,11 +5,14 @@ it, so any worker (thread, process, resumed run with a new sampler instance) con
 ``<key>`` is the class name (``WOASampler``):
 
 - study system attr ``"<key>:state"``: the current run: ``run`` (its number), ``space``,
-  ``state`` (``OptimizerState.to_dict()``; its ``positions`` are handed out), ``carried`` and
-  ``pending`` (below) and the seed ``entropy0``;
+  ``state`` (``OptimizerState.to_dict()``; its ``positions`` are handed out), ``carried``,
+  ``pending`` and ``cached`` (below), ``n_cached`` (slots of the run told an earlier trial's
+  value so far) and the seed ``entropy0``;
 - trial system attrs ``"<key>:slot"`` (``run``, ``generation``, ``index`` and the internal point
   ``x``: the trial's claim), then ``"<key>:generation"`` and ``"<key>:index"``, on every trial the
-  population proposed.
+  population proposed; ``"<key>:cached"``: ``[run, generation, index, source]`` of each slot
+  this trial's sampler call found filled (below); ``"<key>:fallback"`` (``params``,
+  ``confirmed``) on a trial that fell back because the population repeats itself.
 
 **Owners.** A slot ``(generation, index)`` is owned by its lowest-numbered live claimant: not
 cancelled (trial system attr :data:`CANCELLED_ATTR`, set by a runner on a trial it asked but
@@ -34,7 +37,36 @@ lowest free slot of the current generation ``g``. When every slot is owned, the 
 
 Schedules run on evaluations, so carried individuals do not age the run. With each generation
 told before the next trial asks (one worker) nothing is carried or pending, and the trials are
-exactly the direct optimizer's.
+exactly the direct optimizer's (less the repeats, below).
+
+**Repeats: no point is evaluated twice.** WOA and PSO propose points again (the WOA leader's
+spiral stays on ``X*``, a PSO particle at its personal and the global best has zero velocity,
+clipping and the rounding of int and stepped parameters map distinct internal points onto the
+same values). A slot whose parameter values (``BoxSpace.to_params`` of its point) equal those of
+a COMPLETE trial of the study, the lowest-numbered one, is *filled* by that trial instead of
+being handed out: it is told that trial's value. The objective is taken to be deterministic in
+the parameters, so this is the value a re-evaluation would give and the optimizer's trajectory
+stays bit for bit the direct optimizer's, evaluating every point (the filled slots count as
+evaluations for the schedules, as there). Only trials whose parameters are exactly the space's
+are sources (one with an extra categorical or conditional parameter is not); FAIL and PRUNED
+trials fill nothing (their point is handed out again). A slot whose values a *running* trial
+holds (its claim's point, or its fallback point) is filled by that trial too, and while that
+trial runs, the slot is in flight like a running owner: held and carried into ``g + 1``
+(``record["cached"]`` keeps the fill) or, in a blind move, pending (``{"index", "trial", "x"}``
+entries of ``pending``). Hence no waiting and no duplicate: a trial that ends without those
+values (failed, cancelled, resampled) fills nothing, and the slot is free again.
+
+The fills of the current generation are stored (``record["cached"]``, ``[index, source]``,
+merged by every writer of the same generation) so that every worker and a resumed study agree;
+a stored fill holds while its source is COMPLETE with, or still runs, the slot's values, and
+wins over a slot's claimants; every trial also looks for new fills among the free slots, so a
+fill lost in a write race is found again. When every slot is owned or filled, the generation is
+told at once and the next one built, repeatedly: after more than a few generations in a row
+(``max(3, ceil(24 / population_size))``) that had every slot filled, the trial falls back
+(reason ``"repeats"``) to a point no trial holds, if ``_FALLBACK_DRAWS`` independent draws find
+one. Across processes a claim also yields to a running trial with the same values (lower
+number, or confirmed), and a fallback point is claimed the same way, so two processes never
+evaluate one point.
 
 **Search space.** ``search_space`` given to the constructor (fixed), or inferred: the intersection
 of the completed trials' distributions, as ``optuna.search_space.IntersectionSearchSpace``, except
@@ -44,16 +76,19 @@ optimized in the box of :mod:`ppps_bench.optim._space`. When the space differs f
 run's, the sampler warns once and starts a new run there (fresh population, schedules from
 ``t = 0``, seed derived from the first run's).
 
-**Fallbacks** to the independent sampler (``RandomSampler(seed)`` by default) are counted per
+**Fallbacks** to the independent sampler (by default a ``RandomSampler`` that draws each trial's
+values from ``seed`` and the trial number: workers seeded alike draw apart) are counted per
 reason in :attr:`PopulationSampler.fallback_counts` and warned once per reason
 (:data:`FALLBACK_REASONS`): ``"startup"`` (inferred space, nothing completed yet),
 ``"categorical"``, ``"not in search space"``, ``"search-space change"`` (the proposal lies outside
-this trial's distribution) and ``"enqueued"`` (a trial with fixed parameters takes no slot).
+this trial's distribution), ``"enqueued"`` (a trial with fixed parameters takes no slot) and
+``"repeats"`` (above: the population only repeats evaluated points, it has converged).
 
 The tol/stall criteria do not apply (``n_trials`` ends a study); beyond ``max_iter`` generations'
-worth of evaluations the schedules stay at their final value. A stored run's seed wins over a new
-instance's. The study attr is last-writer-wins with a re-read; the optimizer is always told the
-points its owners evaluated.
+worth of evaluations (filled slots included: a study with repeats gets there before
+``max_iter * population_size`` trials) the schedules stay at their final value. A stored run's
+seed wins over a new instance's. The study attr is last-writer-wins with a re-read; the
+optimizer is always told the points its owners evaluated.
 """
 
 from __future__ import annotations
@@ -62,6 +97,7 @@ import bisect
 import threading
 import time
 import warnings
+import zlib
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -102,8 +138,10 @@ _CLAIM_TIMEOUT_S = 2.0  # longest wait for another process's trial to decide on 
 _CLAIM_POLL_S = 0.002
 _MISSING = object()
 #: generations closed in one ``_assign`` call beyond the first (each one had every slot filled by
-#: an earlier trial's value) before the trial falls back to the independent sampler
+#: an earlier trial's value) before the trial falls back to the independent sampler: at least
+#: ``_FILLED_GENERATIONS``, more for a small population (``_FILLED_SLOTS`` filled slots)
 _FILLED_GENERATIONS = 3
+_FILLED_SLOTS = 24
 _FALLBACK_DRAWS = 16  # independent draws tried for a fallback that repeats no earlier trial
 
 #: a parameter vector: ``(name, value)`` pairs sorted by name
@@ -148,6 +186,71 @@ def _trial_key(t: FrozenTrial) -> Key:
     return _params_key({n: v for n, v in t.params.items() if not t.distributions[n].single()})
 
 
+class _TrialSeededRandomSampler(RandomSampler):
+    """The default independent sampler: a ``RandomSampler`` whose draws for a trial depend only
+    on ``(seed, trial number, parameter name, k)`` (the ``k``-th draw of that parameter for the
+    trial). Workers in other processes, seeded alike, then draw different values for different
+    trials (a seeded ``RandomSampler`` repeats its sequence in every process: their first
+    trials' fallbacks would be one point), and the draws do not depend on which worker or
+    thread ran which trial. Unseeded, it is ``RandomSampler``."""
+
+    def __init__(self, seed: int | None) -> None:
+        super().__init__(seed)
+        self._seed = seed
+        self._draws: dict[int, Counter[str]] = {}
+        self._lock = threading.Lock()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        del state["_lock"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
+
+    def reseed_rng(self) -> None:
+        if self._seed is None:
+            super().reseed_rng()
+
+    def sample_independent(
+        self,
+        study: optuna.Study,
+        trial: FrozenTrial,
+        param_name: str,
+        param_distribution: BaseDistribution,
+    ) -> Any:
+        if self._seed is None:
+            return super().sample_independent(study, trial, param_name, param_distribution)
+        with self._lock:
+            draws = self._draws.setdefault(trial._trial_id, Counter())
+            k = draws[param_name]
+            draws[param_name] += 1
+        words = [self._seed, trial.number, zlib.crc32(param_name.encode()), k]
+        seed = int(np.random.SeedSequence(words).generate_state(1, np.uint32)[0])
+        return RandomSampler(seed=seed).sample_independent(
+            study, trial, param_name, param_distribution
+        )
+
+    def after_trial(
+        self,
+        study: optuna.Study,
+        trial: FrozenTrial,
+        state: TrialState,
+        values: Sequence[float] | None,
+    ) -> None:
+        with self._lock:
+            self._draws.pop(trial._trial_id, None)
+
+
+def _name(sampler: BaseSampler) -> str:
+    return (
+        "RandomSampler"
+        if isinstance(sampler, _TrialSeededRandomSampler)
+        else type(sampler).__name__
+    )
+
+
 def _numeric(space: dict[str, BaseDistribution]) -> dict[str, BaseDistribution]:
     return {n: d for n, d in sorted(space.items()) if is_supported(d)}
 
@@ -189,7 +292,7 @@ class PopulationSampler(BaseSampler):
         self.independent_sampler = independent_sampler
         self.warn_independent_sampling = warn_independent_sampling
         validate(self)
-        self._independent = independent_sampler or RandomSampler(seed=seed)
+        self._independent = independent_sampler or _TrialSeededRandomSampler(seed)
         self.fallback_counts: Counter[str] = Counter()
         self.restarts = 0
         self.repeats_avoided = 0
@@ -330,7 +433,7 @@ class PopulationSampler(BaseSampler):
         if first and self.warn_independent_sampling:
             warnings.warn(
                 f"{self._key}: {name!r} ({type(distribution).__name__}) is sampled by "
-                f"{type(self._independent).__name__} because {FALLBACK_REASONS[reason]} "
+                f"{_name(self._independent)} because {FALLBACK_REASONS[reason]} "
                 f"[reason {reason!r}, {self.fallback_counts[reason]} so far; warned once per "
                 f"reason, {self._key}.fallback_counts keeps counting]",
                 UserWarning,
@@ -433,6 +536,7 @@ class PopulationSampler(BaseSampler):
         lost = closes = 0  # lost cross-process races; generations closed by this call
         found: list[list[int]] = []  # [run, generation, index, source] filled by this call
         claimed, x = False, None
+        trials: list[FrozenTrial] | None = None  # None: read them (again)
         while True:
             trust = lost >= _RETRIES  # after repeated lost races: go on with our own view
             if record is None or record["space"] != signature:
@@ -442,30 +546,35 @@ class PopulationSampler(BaseSampler):
                 record = new if trust else self._store(study, new)
                 continue
             self._check_population(record)
-            trials = study._get_trials(deepcopy=False, use_cache=False)
+            if trials is None:
+                trials = study._get_trials(deepcopy=False, use_cache=False)
             owners = self._owners(study, trials, record, space, exclude=trial.number)
             done, running = self._known(study, trials, record, space, exclude=trial.number)
             fills = self._fills(trials, record, space, owners, done, running, trial.number)
+            free = [k for k in range(self.population_size) if k not in owners and k not in fills]
             stored = record.get("cached", [])
             added = [[k, n] for k, n in sorted(fills.items()) if [k, n] not in stored]
-            if added:  # slots whose point an earlier trial evaluated (or runs): filled by it
+            if added and free and not trust:  # the generation goes on: store its new fills
                 mine = {**record, "cached": stored + added}
-                record = mine if trust else self._store(study, mine)
+                record = self._store(study, mine)
                 if record["state"] != mine["state"] or any(
                     e not in record.get("cached", []) for e in added
                 ):
                     lost += 1  # another process moved on or overwrote: look again
+                    trials = None
                     continue
+            if added:  # slots whose point an earlier trial evaluated (or runs): filled by it
                 generation = record["state"]["generation"]
                 found += [[record["run"], generation, k, n] for k, n in added]
                 self.repeats_avoided += len(added)
-            free = [k for k in range(self.population_size) if k not in owners and k not in fills]
-            if not free:
+            if not free:  # (its fills are told now: the stored record need not list them)
                 closes += 1
-                if closes > 1 + _FILLED_GENERATIONS:
+                if closes > 1 + self._filled_generations:
                     break  # every slot repeats an earlier trial, generation after generation
                 new = self._close(study, record, owners, fills, trials, space)
                 record = new if trust else self._store(study, new)
+                if record != new:
+                    trials = None  # another process closed it first: look again
                 continue
             generation, k = record["state"]["generation"], free[0]
             point = np.asarray(record["state"]["positions"][k], dtype=float)
@@ -479,6 +588,7 @@ class PopulationSampler(BaseSampler):
                 if not self._claim(study, trial, record, space, self._attr("slot"), claim, key):
                     lost += 1
                     record = self._load(study)  # another process's trial owns slot k: retry
+                    trials = None
                     continue
             x = point
             break
@@ -492,6 +602,10 @@ class PopulationSampler(BaseSampler):
         storage.set_trial_system_attr(tid, self._attr("generation"), generation)
         storage.set_trial_system_attr(tid, self._attr("index"), k)
         return x
+
+    @property
+    def _filled_generations(self) -> int:
+        return max(_FILLED_GENERATIONS, -(-_FILLED_SLOTS // self.population_size))
 
     def _claim(
         self,
@@ -848,11 +962,13 @@ class WOASampler(PopulationSampler):
 
     Args:
         population_size, max_iter, variant, b: as for :class:`~ppps_bench.optim.WOA`;
-            the schedules end after ``max_iter * population_size`` evaluated trials (set
-            ``max_iter`` to about ``n_trials / population_size``).
+            the schedules end after ``max_iter * population_size`` evaluations (trials and
+            slots filled from earlier trials; set ``max_iter`` to about
+            ``n_trials / population_size``).
         seed: seed of the optimizer and of the default independent sampler (int >= 0 or None).
         search_space: fixed search space, or None to infer it from the completed trials.
-        independent_sampler: sampler of the fallbacks (default ``RandomSampler(seed)``).
+        independent_sampler: sampler of the fallbacks (default: a ``RandomSampler`` seeded per
+            trial from ``seed``, see the module doc).
         warn_independent_sampling: warn once per fallback reason and on a restart.
     """
 

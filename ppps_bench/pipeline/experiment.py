@@ -209,6 +209,10 @@ def build_components(cfg: DictConfig) -> Components:
     parts["model"] = guarded(parts["model"], cfg.get("guard") or {"mode": "off"})
     spec = parts["dataset"]
     if isinstance(spec, MeasuredDatasetSpec):  # the file is read and checked here, before work
+        if isinstance(parts["model"], Oracle):
+            raise ConfigError(
+                "model", "model=oracle reads a simulated truth: a measured file has none"
+            )
         try:
             n_train = spec.train_size(spec.load(parts["mechanism"]).n)
         except ParameterError as exc:

@@ -6,13 +6,14 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from ppps_bench.axes import DRIVES, POSE_AXES
 from ppps_bench.pipeline.experiment import Result, convergence
 from ppps_bench.pipeline.secrets import redact
-from ppps_bench.report.figures import convergence_figure, trajectory_error_figure
+from ppps_bench.report.figures import convergence_figure, drift_figure, trajectory_error_figure
 
 MODEL_FILE = "model.joblib"
 PICKLE_FILE = "model.pkl"
@@ -79,4 +80,25 @@ def write_outputs(result: Result, cfg: DictConfig, out: Path) -> Path:
         trajectory_error_figure(s.before, s.after, label, figs / "pose_errors.png")
     if curve is not None:
         convergence_figure(curve, label, figs / "convergence.png")
+    write_drift(result, art, figs)
     return art
+
+
+def write_drift(result: Result, art: Path, figs: Path) -> None:
+    """For a measured dataset with ``timestamp`` or ``temperature_c``: the cross-validated
+    residual per training pose (``cv_residuals.csv``) and its plot against them."""
+    meta = result.dataset.meta
+    residual = meta.get("cv_residual")
+    axes = {
+        label: np.asarray(meta[key], dtype=float)[result.dataset.train_idx]
+        for key, label in (("timestamp", "time [s]"), ("temperature_c", "temperature [°C]"))
+        if meta.get(key) is not None
+    }
+    if residual is None:
+        return
+    frame = pd.DataFrame(residual, columns=[f"cv_residual_{d}" for d in DRIVES])
+    for label, values in axes.items():
+        frame[label] = values
+    frame.to_csv(art / "cv_residuals.csv", index_label="train_sample")
+    if axes:
+        drift_figure(residual, axes, figs / "drift.png")

@@ -65,7 +65,8 @@ def make_storage(
         kwargs["connect_args"] = {"timeout": 60}
     for attempt in range(attempts):
         try:
-            with sqlite_lock(url):
+            with sqlite_lock(url), warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
                 return optuna.storages.RDBStorage(
                     url,
                     engine_kwargs=kwargs,
@@ -221,7 +222,8 @@ class StudySweeper(Sweeper):
         )
         failures = attempts = 0
         while True:
-            self._fail_stale(study)
+            if stale := self._fail_stale(study):
+                print(f"{stale} stale trial(s) of a dead worker failed; their budget runs again")
             done, running = budget(study, self.n_trials)
             free = self.n_trials - done - len(running)
             if free <= 0:

@@ -42,9 +42,13 @@ MAX_PARAMS_PER_BATCH = 100
 MAX_METRICS_PER_BATCH = 1000
 MAX_PARAM_CHARS = 6000
 MAX_TAG_CHARS = 5000
-#: the experiment tag with which MLflow 3 opens an experiment in model-training mode
-#: (read by the UI as ``mlflow.experimentKind``; ``genai_development`` is the other mode)
-EXPERIMENT_KIND = {"mlflow.experimentKind": "custom_model_development"}
+#: experiment tags MLflow 3.18 reads: ``mlflow.experimentKind`` (model-training mode, not the
+#: GenAI one) and the primary metric its default charts start from (utils/mlflow_tags.py)
+EXPERIMENT_TAGS = {
+    "mlflow.experimentKind": "custom_model_development",
+    "mlflow.experiment.primaryMetric.name": "after/mean_position_error_mm",
+    "mlflow.experiment.primaryMetric.greaterIsBetter": "false",
+}
 
 
 def configure_environment(telemetry: bool = False) -> None:
@@ -189,7 +193,7 @@ def ensure_experiment(client: Any, name: str, artifact_location: str | None) -> 
         if experiment is not None:
             return experiment.experiment_id
         return client.create_experiment(
-            name, artifact_location=_artifact_uri(artifact_location), tags=EXPERIMENT_KIND
+            name, artifact_location=_artifact_uri(artifact_location), tags=EXPERIMENT_TAGS
         )
 
     experiment_id = _retry(get_or_create)
@@ -566,4 +570,6 @@ def summary_metrics(rows: list[dict[str, Any]]) -> dict[str, float]:
             values = [m[key] for m in mine if key in m and np.isfinite(m[key])]
             if values:
                 out[f"median/{label}/{key}"] = float(np.median(values))
+                if len(labels) == 1:  # the children's own keys: a summary row in the runs table
+                    out[key] = out[f"median/{label}/{key}"]
     return out

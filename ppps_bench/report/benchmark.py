@@ -59,18 +59,25 @@ THRESHOLDS_MM = (0.01, 0.005)
 #: How each model's settings were chosen, by ``model_config``: shown beside its logged params
 #: in the report. TODO(lead): fill in (empty entries print as "—").
 SETTINGS_NOTES: dict[str, str] = {
-    "none": "",
-    "oracle": "",
-    "rbf": "",
-    "pso_rbf": "",
-    "woa_rbf": "",
-    "woa_rbf_clip": "",
-    "mlp": "",
-    "gp": "",
-    "linear": "",
-    "poly2": "",
-    "kinematic_calibration": "",
-    "hybrid": "",
+    "none": "nothing to set: the uncompensated mechanism",
+    "oracle": "reads the simulated truth: the upper bracket, not a method",
+    "rbf": "K = 20 k-means centres, Haykin's width, relative ridge 1e-8: the first wave's "
+    "choices (the paper gives no K); not tuned",
+    "pso_rbf": "the paper's settings (§6.2): population 50, 500 iterations, threshold 1e-5; "
+    "K = 20 centres with per-unit widths, weights by ridge least squares, training-MSE fitness",
+    "woa_rbf": "as PSO-RBF, with the reference WOA of Mirjalili & Lewis (2016)",
+    "woa_rbf_clip": "WOA-RBF behind guard=clip: corrections bounded by the training targets' "
+    "range +- 10 %",
+    "mlp": "64-64 tanh, Adam 3e-3, early stopping on 10 % (patience 200): the first wave's "
+    "settings; not tuned",
+    "gp": "linear + RBF kernel, hyper-parameters searched on 300 samples: chosen over the first "
+    "wave's RBF-kernel GP by 3-fold cross-validation on tuning seeds 1000-1002 "
+    "(experiments/tune_gp.py: equal or lower CV error, 5-20 x faster)",
+    "linear": "polynomial degree 1, no ridge",
+    "poly2": "degree 2, ridge 1e-6 on standardized features",
+    "kinematic_calibration": "Levenberg-Marquardt on the identifiable subspace (rtol 1e-8), "
+    "100 evaluations, unweighted least squares",
+    "hybrid": "kinematic calibration, then the GP above on the drive error it leaves",
 }
 
 

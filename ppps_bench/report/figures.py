@@ -291,3 +291,31 @@ def learning_curve_figure(
     fig.suptitle("Learning curves: median and IQR over seeds")
     fig.tight_layout(rect=(0, 0.04 + 0.045 * ((len(labels) - 1) // 6 + 1), 1, 1))
     return _save(fig, path)
+
+
+def drift_figure(residual: np.ndarray, axes: Mapping[str, np.ndarray], path: str | Path) -> Path:
+    """Cross-validated drive residual of each measured pose against time and temperature.
+
+    ``residual`` (n, 6) mm, out-of-fold ``Δd_hat - Δd``; ``axes`` maps a label (``time [s]``,
+    ``temperature [°C]``) to the (n,) values. Drift shows as a trend: the first thing an
+    engineer looks for in a measurement campaign.
+    """
+    rms = np.sqrt(np.mean(np.asarray(residual) ** 2, axis=1))
+    fig, panels = plt.subplots(1, len(axes), figsize=(6.5 * len(axes), 4.0), squeeze=False)
+    for ax, (label, x) in zip(panels[0], axes.items(), strict=True):
+        x = np.asarray(x, dtype=float)
+        order = np.argsort(x)
+        ax.plot(x, rms, ".", ms=3, alpha=0.6, label="per pose")
+        window = max(5, len(x) // 20)
+        kernel = np.ones(window) / window
+        if len(x) > window:
+            smooth = np.convolve(rms[order], kernel, mode="valid")
+            centre = x[order][window // 2 : window // 2 + len(smooth)]
+            ax.plot(centre, smooth, lw=2, label=f"running mean of {window}")
+        ax.set_xlabel(label)
+        ax.set_ylabel("CV drive residual, RMS over drives [mm]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Cross-validated residual of the measured poses")
+    fig.tight_layout()
+    return _save(fig, path)

@@ -210,11 +210,13 @@ def test_n_jobs_3_never_repeats_a_complete_point(sampler_cls, space_name):
 
 # ----- resume ------------------------------------------------------------------------------------
 @pytest.mark.parametrize(
-    ("sampler_cls", "opt_cls"),
-    [PAIRS[0], pytest.param(*PAIRS[1], marks=pytest.mark.slow)],
+    ("sampler_cls", "opt_cls", "space_name"),
+    [(WOASampler, WOA, "discrete"), (PSOSampler, PSO, "float")],
 )
-def test_resumed_study_with_filled_slots_continues_identically(tmp_path, sampler_cls, opt_cls):
-    space = SPACES["discrete"]
+def test_sqlite_resume_with_new_sampler_continues_identically(
+    tmp_path, sampler_cls, opt_cls, space_name
+):
+    space = SPACES[space_name]
     ref = ref_of(opt_cls, space)
     # stop after a trial that saw a filled slot of its generation, before the generation ends
     stop = next(
@@ -256,9 +258,30 @@ def test_population_that_only_repeats_falls_back_once_it_stalls(sampler_cls):
         before = record_of(study, sampler_cls)["state"]["generation"]
         study.optimize(objective, n_trials=3)  # nothing new is left to propose
     after = record_of(study, sampler_cls)["state"]["generation"]
-    assert after - before <= 3 * 4  # a few all-filled generations per trial, then the fallback
+    # a few all-filled generations per trial (max(3, ceil(24 / 6)) = 4), then the fallback
+    assert sampler._filled_generations == 4
+    assert after - before <= 3 * (1 + 4)
     assert sampler.fallback_counts["repeats"] >= 3
     assert set(sampler.fallback_counts) == {"repeats"}
     messages = [str(w.message) for w in records if "reason 'repeats'" in str(w.message)]
     assert len(messages) == 1 and re.search("already evaluated", messages[0])
     assert all(slot_of(t, sampler_cls) is None for t in study.trials[5:])
+
+
+# ----- fallback draws of workers seeded alike ---------------------------------------------------
+@pytest.mark.parametrize("sampler_cls", [WOASampler, PSOSampler])
+def test_workers_seeded_alike_draw_different_fallback_points(sampler_cls):
+    # two processes' samplers, one study: each first trial falls back ("startup", no space yet)
+    storage = optuna.storages.InMemoryStorage()
+    studies = [
+        optuna.create_study(study_name="s", storage=storage, sampler=sampler_cls(POP, seed=0)),
+        optuna.load_study(study_name="s", storage=storage, sampler=sampler_cls(POP, seed=0)),
+    ]
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r".*reason 'startup'")
+        trials = [s.ask() for s in studies]
+        points = [(t.suggest_float("x", 0, 1), t.suggest_int("n", 0, 10**6)) for t in trials]
+        assert points[0] != points[1]  # a seeded RandomSampler would draw one point twice
+        # ... and the draws depend on the seed and the trial number only: reproducible
+        again = optuna.create_study(sampler=sampler_cls(POP, seed=0)).ask()
+        assert (again.suggest_float("x", 0, 1), again.suggest_int("n", 0, 10**6)) == points[0]

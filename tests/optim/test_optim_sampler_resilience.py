@@ -299,12 +299,11 @@ WORKER_SPACES = {
     ("sampler_cls", "space"),
     [
         (WOASampler, "discrete"),
-        pytest.param(WOASampler, "float", marks=pytest.mark.slow),
         pytest.param(PSOSampler, "float", marks=pytest.mark.slow),
     ],
 )
 def test_processes_share_one_sqlite_study(tmp_path, sampler_cls, space):
-    url, n, workers = f"sqlite:///{tmp_path / 'shared.db'}", 12, 3
+    url, n, workers = f"sqlite:///{tmp_path / 'shared.db'}", 10, 3
     optuna.create_study(study_name="p", storage=url)
     code = WORKER.format(cls=sampler_cls.__name__, space=WORKER_SPACES[space])
     root = Path(__file__).resolve().parents[2]

@@ -279,23 +279,7 @@ def test_failed_and_pruned_trials_count_as_inf(sampler_cls, opt_cls):
     )
 
 
-@pytest.mark.parametrize(("sampler_cls", "opt_cls"), PAIRS)
-def test_sqlite_resume_with_new_sampler_continues_generations(tmp_path, sampler_cls, opt_cls):
-    url, gens = f"sqlite:///{tmp_path / 'study.db'}", 3
-    first = optuna.create_study(
-        study_name="s", storage=url, sampler=sampler_cls(POP, gens, seed=0, search_space=SPACE)
-    )
-    first.optimize(objective, n_trials=POP + 3)  # stop in the middle of generation 1
-    del first
-    resumed = optuna.load_study(
-        study_name="s", storage=url, sampler=sampler_cls(POP, gens, seed=99, search_space=SPACE)
-    )
-    ref = ref_of(opt_cls, gens=gens, max_iter=gens)
-    resumed.optimize(objective, n_trials=len(ref.handed) - (POP + 3))
-    assert [slot_of(t, sampler_cls) for t in resumed.trials] == ref.slots()
-    np.testing.assert_array_equal(
-        best_per_generation(resumed, sampler_cls), direct_history(opt_cls, gens=gens)
-    )
+# resuming from SQLite with a new sampler instance: test_optim_sampler_repeats.py
 
 
 def test_log_and_int_parameters():
@@ -421,6 +405,7 @@ def test_population_mismatch_on_resume_raises(tmp_path):
     ("kwargs", "name"),
     [
         ({"population_size": 0}, "population_size"),
+        ({"population_size": True}, "population_size"),  # a bool is not a count
         ({"max_iter": -1}, "max_iter"),
         ({"seed": -2}, "seed"),
     ],

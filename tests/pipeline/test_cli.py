@@ -2,15 +2,14 @@
 
 import json
 import os
-import socket
 import subprocess
 import sys
-import time
 import urllib.request
 
 import numpy as np
 import optuna
 import pytest
+from harness import mlflow_server
 from omegaconf import OmegaConf
 
 from ppps_bench.config import compose, conf_options
@@ -224,37 +223,10 @@ def test_two_worker_processes_share_one_study(tmp_path):
     assert not any(t.state == optuna.trial.TrialState.RUNNING for t in study.trials)
 
 
-def _free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.mark.slow
 def test_mlflow_server_lists_smoke_runs_over_rest(smoke_root, tmp_path):
     root, _ = smoke_root
-    port = _free_port()
-    server = subprocess.Popen(
-        [
-            sys.executable, "-m", "mlflow", "server",
-            "--backend-store-uri", f"sqlite:///{root}/outputs/mlflow/mlflow.db",
-            "--host", "127.0.0.1", "--port", str(port), "--workers", "1",
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        cwd=tmp_path,
-    )  # fmt: skip
-    base = f"http://127.0.0.1:{port}"
-    try:
-        for _ in range(240):
-            try:
-                with urllib.request.urlopen(f"{base}/health", timeout=2) as r:
-                    if r.status == 200:
-                        break
-            except OSError:
-                time.sleep(0.5)
-        else:
-            pytest.fail("mlflow server did not come up on 127.0.0.1")
+    with mlflow_server(f"sqlite:///{root}/outputs/mlflow/mlflow.db", tmp_path) as base:
         with urllib.request.urlopen(
             f"{base}/api/2.0/mlflow/experiments/get-by-name?experiment_name=smoke", timeout=10
         ) as r:
@@ -270,9 +242,3 @@ def test_mlflow_server_lists_smoke_runs_over_rest(smoke_root, tmp_path):
         assert len(listed) == 1
         metrics = {m["key"] for m in listed[0]["data"]["metrics"]}
         assert "after/mean_position_error_mm" in metrics
-    finally:
-        server.terminate()
-        try:
-            server.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            server.kill()

@@ -4,14 +4,13 @@ of two workers; and no password anywhere on screen, on disk or on the server."""
 
 import json
 import signal
-import subprocess
-import sys
 import time
 import urllib.request
 from pathlib import Path
 
 import optuna
 import pytest
+from harness import mlflow_server, start
 from optuna.trial import TrialState
 
 pgserver = pytest.importorskip("pgserver", reason="the postgres extra is not installed")
@@ -31,16 +30,6 @@ def postgres(tmp_path_factory):
     socket_dir = server.get_uri().split("host=", 1)[1]
     yield lambda db: f"postgresql+psycopg://bench:{SECRET}@/{db}?host={socket_dir}"
     server.cleanup()
-
-
-def cli(root, *args):
-    return [sys.executable, "-m", "ppps_bench", *args, f"paths.root_dir={root}"]
-
-
-def start(root, *args):
-    return subprocess.Popen(
-        cli(root, *args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=root
-    )
 
 
 def no_secret_in(*texts):
@@ -99,36 +88,9 @@ def test_three_workers_share_a_postgres_study_and_survive_a_kill(postgres, tmp_p
     no_secret_under(tmp_path)
 
 
-def _free_port():
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_mlflow_server_on_postgres_receives_two_workers(postgres, tmp_path):
-    port = _free_port()
-    server = subprocess.Popen(
-        [
-            sys.executable, "-m", "mlflow", "server",
-            "--backend-store-uri", postgres("mlflow"),
-            "--default-artifact-root", (tmp_path / "artifacts").as_uri(),
-            "--host", "127.0.0.1", "--port", str(port), "--workers", "1",
-        ],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path,
-    )  # fmt: skip
-    base = f"http://127.0.0.1:{port}"
-    try:
-        for _ in range(240):
-            try:
-                with urllib.request.urlopen(f"{base}/health", timeout=2) as r:
-                    if r.status == 200:
-                        break
-            except OSError:
-                time.sleep(0.5)
-        else:
-            pytest.fail("mlflow server did not come up")
+    with mlflow_server(postgres("mlflow"), tmp_path, tmp_path / "artifacts") as base:
+        port = base.rsplit(":", 1)[1]
         uri = f"http://worker:{SECRET}@127.0.0.1:{port}"
         workers = [
             start(tmp_path / f"w{seed}", "+experiment=smoke", "model=linear", f"seed={seed}",
@@ -154,12 +116,6 @@ def test_mlflow_server_on_postgres_receives_two_workers(postgres, tmp_path):
         assert seeds == {"0", "1"}
         no_secret_in(json.dumps(runs))
         no_secret_under(tmp_path)  # local outputs and the server's artifact store
-    finally:
-        server.terminate()
-        try:
-            server.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            server.kill()
 
 
 def _experiment_id(base, name):

@@ -3,13 +3,12 @@
 import os
 import signal
 import subprocess
-import sys
 import textwrap
-import time
 from pathlib import Path
 
 import optuna
 import pytest
+from harness import cli_command, kill_when, start
 from optuna.trial import TrialState
 
 from ppps_bench.pipeline.tracking import open_client, sqlite_lock
@@ -30,21 +29,11 @@ STUDY = [
 ]
 
 
-def command(root, *args):
-    return [sys.executable, "-m", "ppps_bench", *args, f"paths.root_dir={root}"]
-
-
-def start(root, *args, env=None):
-    return subprocess.Popen(
-        command(root, *args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        cwd=root, env=env,
-    )  # fmt: skip
-
-
 def run(root, *args, env=None, timeout=600):
     return subprocess.run(
-        command(root, *args), capture_output=True, text=True, cwd=root, env=env, timeout=timeout
-    )
+        cli_command(root, *args), capture_output=True, text=True, cwd=root, env=env,
+        timeout=timeout,
+    )  # fmt: skip
 
 
 def study(root, name="smoke"):
@@ -71,28 +60,23 @@ def mlflow_runs(root, experiment="smoke"):
     return client, client.search_runs([exp.experiment_id], order_by=["start_time ASC"])
 
 
+def running_run(root):
+    """The fit of the run has started: it is RUNNING in MLflow and has its dataset."""
+    _, runs = mlflow_runs(root)
+    return bool(runs) and runs[0].info.status == "RUNNING" and (root / "data" / "cache").exists()
+
+
 def test_killed_study_resumes_to_exactly_its_budget(tmp_path):
     """SIGKILL mid-trial, rerun: the stale trial is failed, the rest of the budget is run."""
     args = [*STUDY, "hydra.sweeper.n_trials=6", "tracking=off"]
     first = start(tmp_path, *args)
     db = tmp_path / "outputs" / "optuna" / "smoke.db"
-    try:
-        for _ in range(600):
-            if db.exists():
-                try:
-                    c = states(study(tmp_path))
-                except KeyError:  # the study is not created yet
-                    continue
-                if c[TrialState.COMPLETE] >= 2 and c[TrialState.RUNNING] == 1:
-                    break
-            time.sleep(0.1)
-        else:
-            pytest.fail("the first worker never reached a running third trial")
-        first.send_signal(signal.SIGKILL)
-        first.wait(timeout=30)
-    finally:
-        if first.poll() is None:
-            first.kill()
+
+    def third_trial_running():
+        c = states(study(tmp_path)) if db.exists() else {s: 0 for s in TrialState}
+        return c[TrialState.COMPLETE] >= 2 and c[TrialState.RUNNING] == 1
+
+    kill_when(first, third_trial_running, "a running third trial")
     assert states(study(tmp_path))[TrialState.RUNNING] == 1  # left behind by the dead worker
     proc = run(tmp_path, *args)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -175,21 +159,7 @@ def test_a_failing_job_fails_its_parent(tmp_path):
 def test_a_killed_run_is_closed_killed_by_the_next_start(tmp_path):
     slow = ["+experiment=smoke", "model.max_iter=1000000", "model.tol=null"]
     proc = start(tmp_path, *slow)
-    db = tmp_path / "outputs" / "mlflow" / "mlflow.db"
-    try:
-        for _ in range(300):
-            if db.exists():
-                _, runs = mlflow_runs(tmp_path)
-                if runs and runs[0].info.status == "RUNNING":
-                    break
-            time.sleep(0.2)
-        else:
-            pytest.fail("the run never started")
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    kill_when(proc, lambda: running_run(tmp_path), "a RUNNING run")
     _, runs = mlflow_runs(tmp_path)
     assert runs[0].info.status == "RUNNING"  # nobody could close it
     nxt = run(tmp_path, "+experiment=smoke", "model=linear")
@@ -206,22 +176,7 @@ def test_ctrl_c_closes_the_run_killed(tmp_path):
         root = tmp_path / sig.name
         root.mkdir()
         proc = start(root, "+experiment=smoke", "model.max_iter=1000000", "model.tol=null")
-        db = root / "outputs" / "mlflow" / "mlflow.db"
-        try:
-            for _ in range(300):
-                if db.exists() and (root / "data" / "cache").exists():
-                    _, runs = mlflow_runs(root)
-                    if runs and runs[0].info.status == "RUNNING":
-                        break
-                time.sleep(0.2)
-            else:
-                pytest.fail("the run never started")
-            time.sleep(0.5)
-            proc.send_signal(sig)
-            proc.wait(timeout=60)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
+        kill_when(proc, lambda root=root: running_run(root), "a RUNNING run", sig)
         assert proc.returncode != 0
         _, runs = mlflow_runs(root)
         assert [r.info.status for r in runs] == ["KILLED"], sig.name

@@ -1,0 +1,127 @@
+"""The measured-data loader: good files become the pipeline's dataset, bad ones are refused
+before any fit with their line and column named."""
+
+import numpy as np
+import pytest
+
+from ppps_bench.config import compose
+from ppps_bench.csv_io import FileFormatError
+from ppps_bench.kinematics import Mechanism, PoseBox, sample_poses
+from ppps_bench.measurements import (
+    MeasuredDatasetSpec,
+    Measurements,
+    load_measurements,
+    save_measurements,
+)
+from ppps_bench.pipeline.experiment import ConfigError, build_components
+from ppps_bench.simulation import make_cell
+
+
+@pytest.fixture(scope="module")
+def campaign():
+    """40 poses measured on a simulated tracker cell, inside the workspace."""
+    cell = make_cell("tracker", 5)
+    rng = np.random.default_rng(0)
+    ideal = sample_poses(PoseBox.default(), 40, rng)
+    q = cell.nominal.inverse_kinematics(ideal)
+    measured = cell.measure(cell.fk_real(q, limits="off"), rng)
+    return Measurements(
+        q, measured, timestamp=np.arange(40.0), temperature_c=20 + np.arange(40) / 40
+    )
+
+
+def write(tmp_path, m, name="m.csv"):
+    return save_measurements(tmp_path / name, m)
+
+
+def test_a_good_file_round_trips_exactly(tmp_path, campaign):
+    path = write(tmp_path, campaign)
+    back = load_measurements(path, Mechanism.paper())
+    np.testing.assert_array_equal(back.drives, campaign.drives)
+    np.testing.assert_array_equal(back.poses, campaign.poses)
+    np.testing.assert_array_equal(back.timestamp, campaign.timestamp)
+    ds = MeasuredDatasetSpec(str(path), n_train=30).build(Mechanism.paper(), seed=2)
+    np.testing.assert_allclose(
+        ds.Y, campaign.drives - Mechanism.paper().inverse_kinematics(campaign.poses)
+    )
+    assert len(ds.train_idx) == 30 and len(ds.test_idx) == 10
+    assert not set(ds.train_idx) & set(ds.test_idx)
+
+
+def edited(m, **changes):
+    fields = {"drives": m.drives.copy(), "poses": m.poses.copy(), "timestamp": m.timestamp}
+    fields.update(changes)
+    return Measurements(**fields)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda m: edited(m, poses=np.hstack([m.poses[:, :3], np.radians(m.poses[:, 3:])])),
+         "look like radians"),
+        (lambda m: edited(m, poses=np.hstack([m.poses[:, :3] / 1000, m.poses[:, 3:]])),
+         "look like metres"),
+        (lambda m: edited(m, drives=m.drives / 1000), "drives dx1 ... dz3 look like metres"),
+        (lambda m: edited(m, drives=np.vstack([m.drives, m.drives[3]]),
+                          poses=np.vstack([m.poses, m.poses[3]]),
+                          timestamp=np.arange(41.0)), "lines 5, 42 are the same measurement"),
+    ],
+)  # fmt: skip
+def test_bad_files_are_refused_naming_what_is_wrong(tmp_path, campaign, change, message):
+    path = write(tmp_path, change(campaign))
+    with pytest.raises(FileFormatError, match=message):
+        load_measurements(path, Mechanism.paper())
+
+
+def test_a_pose_outside_the_workspace_names_its_line(tmp_path, campaign):
+    poses = campaign.poses.copy()
+    poses[7, 1] = 450.0  # y beyond the 300 mm travel
+    drives = campaign.drives.copy()
+    drives[7] = Mechanism.paper().inverse_kinematics(poses[7], limits="off")
+    path = write(tmp_path, edited(campaign, poses=poses, drives=drives))
+    with pytest.raises(FileFormatError, match="line 9: pose index 7"):
+        load_measurements(path, Mechanism.paper())
+    load_measurements(path, Mechanism.paper(), limits="warn")  # dry runs may pass it
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("dx1,dy1,dy2,dz1,dz2,x,y,z,alpha,beta,gamma\n", "missing column(s) dz3"),
+        ("dx1,dy1,dy2,dz1,dz2,dz3,x,y,z,alpha,beta,gamma,colour\n", "unknown column(s) colour"),
+    ],
+)
+def test_bad_headers(tmp_path, text, message):
+    path = tmp_path / "h.csv"
+    path.write_text(text + "0,0,0,0,0,0,0,0,1055,0,0,0\n")
+    with pytest.raises(FileFormatError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        load_measurements(path, Mechanism.paper())
+
+
+def test_nan_names_line_and_column(tmp_path, campaign):
+    path = write(tmp_path, campaign)
+    lines = path.read_text().splitlines()
+    cells = lines[4].split(",")
+    cells[8] = "nan"
+    lines[4] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(FileFormatError, match="line 5, column z: nan is not a finite number"):
+        load_measurements(path, Mechanism.paper())
+
+
+def test_the_pipeline_refuses_a_bad_file_or_too_few_rows_before_work(tmp_path, campaign):
+    path = write(tmp_path, campaign)
+    cfg = compose([f"paths.root_dir={tmp_path}", "dataset=measured", f"dataset.path={path}",
+                   "model=rbf", "model.n_centers=35", "tracking=off"])  # fmt: skip
+    with pytest.raises(ConfigError, match=r"dataset\.n_train=33 is too few"):
+        build_components(cfg)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,y\n1,2\n")
+    cfg = compose([f"paths.root_dir={tmp_path}", "dataset=measured", f"dataset.path={bad}",
+                   "tracking=off"])  # fmt: skip
+    with pytest.raises(ConfigError, match=r"^dataset\.path: .*bad\.csv, line 1: missing column"):
+        build_components(cfg)
+    cfg = compose([f"paths.root_dir={tmp_path}", "dataset=measured", f"dataset.path={path}",
+                   "model=oracle", "tracking=off"])  # fmt: skip
+    with pytest.raises(ConfigError, match="oracle"):
+        build_components(cfg)
