@@ -23,6 +23,7 @@ hydra-optuna-sweeper plugin, whose search-space syntax it keeps:
 
 from __future__ import annotations
 
+import inspect
 import os
 import random
 import sys
@@ -186,9 +187,13 @@ class StudySweeper(Sweeper):
             return [self.direction]
         return [str(d) for d in self.direction]
 
-    def make_sampler(self) -> Any:
+    def make_sampler(self, search_space: dict[str, Any] | None = None) -> Any:
+        """The configured sampler; a population sampler also gets the fixed search space, so
+        that its very first trial already belongs to generation 0."""
         with execution_whitelist(list(SAMPLER_TARGETS)):
-            return instantiate(self.sampler_config)
+            sampler = instantiate(self.sampler_config, _partial_=True)
+            takes_space = "search_space" in inspect.signature(sampler.func).parameters
+            return sampler(search_space=search_space) if takes_space and search_space else sampler()
 
     def search_space(
         self, arguments: list[str]
@@ -211,7 +216,7 @@ class StudySweeper(Sweeper):
             else None
         )
         name = self.study_name or "ppps-bench"
-        study = open_study(name, storage, self.make_sampler(), self.directions())
+        study = open_study(name, storage, self.make_sampler(distributions), self.directions())
         stale = self._fail_stale(study)
         done, running = budget(study, self.n_trials)
         print(
