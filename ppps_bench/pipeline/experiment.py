@@ -144,7 +144,7 @@ def check_model(model: Any, n_train: int, path: str = "model") -> None:
             if hasattr(value, "_parameter_constraints") and callable(getattr(value, "fit", None)):
                 check_model(value, n_train, f"{path}.{name}")
         own = getattr(model, "_check_parameter_values", None)
-        if callable(own):
+        if callable(own) and not isinstance(model, Oracle):  # its cell is injected by run()
             try:
                 own()
             except (ValueError, TypeError) as exc:

@@ -23,6 +23,8 @@ hydra-optuna-sweeper plugin, whose search-space syntax it keeps:
 
 from __future__ import annotations
 
+import contextlib
+import datetime
 import inspect
 import os
 import random
@@ -52,6 +54,8 @@ SAMPLER_TARGETS = ("optuna.samplers.*", "hydra_plugins.hydra_optuna_sweeper.*", 
 #: environment variables through which a job learns its trial (read by the CLI's task)
 TRIAL_ENV = "PPPS_BENCH_TRIAL_NUMBER"
 STUDY_ENV = "PPPS_BENCH_STUDY_NAME"
+#: trial system attr set with a trial's first heartbeat
+BEATING = "ppps_bench:heartbeat"
 #: file a job writes in its output folder with its MLflow run id
 RUN_ID_FILE = ".mlflow_run_id"
 DIRECTIONS = ("minimize", "maximize")
@@ -110,9 +114,13 @@ def heartbeats(storage: Any, trial_ids: Sequence[int], interval: int | None) -> 
     stop = threading.Event()
 
     def beat() -> None:
+        first = True
         while True:
             for trial_id in trial_ids:
                 storage.record_heartbeat(trial_id)
+                if first:
+                    storage.set_trial_system_attr(trial_id, BEATING, True)
+            first = False
             if stop.wait(interval):
                 return
 
@@ -278,12 +286,22 @@ class StudySweeper(Sweeper):
 
     # ----- helpers ------------------------------------------------------------------------
     def _fail_stale(self, study: optuna.Study) -> int:
+        """Fail the trials of dead workers: a heartbeat older than ``grace_period`` (Optuna's
+        rule), or none at all from a trial older than that (its worker died right after
+        asking it, before its first heartbeat)."""
         if not self.storage or not self.heartbeat_interval:
             return 0
         before = len(study.get_trials(deepcopy=False, states=(TrialState.FAIL,)))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             optuna.storages.fail_stale_trials(study)
+        now = datetime.datetime.now()
+        for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+            started = trial.datetime_start
+            silent = BEATING not in trial.system_attrs
+            if silent and started and (now - started).total_seconds() > self.grace_period:
+                with contextlib.suppress(Exception):  # another worker failed it first
+                    study._storage.set_trial_state_values(trial._trial_id, TrialState.FAIL)
         return len(study.get_trials(deepcopy=False, states=(TrialState.FAIL,))) - before
 
     def _overrides(

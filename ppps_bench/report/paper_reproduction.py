@@ -67,6 +67,7 @@ from ppps_bench.report.tables import (
 
 NO_COMPENSATION = "NoCompensation"
 
+
 # ---------------------------------------------------------------- paper numbers (to move)
 @dataclass(frozen=True)
 class Preset:

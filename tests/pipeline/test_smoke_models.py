@@ -7,7 +7,7 @@ import textwrap
 
 import pytest
 
-from ppps_bench.config import compose_group, conf_options
+from ppps_bench.config import conf_options
 
 MODELS = conf_options("model")
 
@@ -42,9 +42,11 @@ def test_smoke_runs_for_every_model(tmp_path):
     assert {"rbf", "pso_rbf", "woa_rbf", "mlp", "gp", "kinematic_calibration"} <= set(MODELS)
     proc = run_cli("-m", "+experiment=smoke", f"model={','.join(MODELS)}", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-4000:]
-    assert proc.stdout.count("mean position error:") == len(MODELS)
-    classes = {compose_group("model", name)._target_.rsplit(".", 1)[-1] for name in MODELS}
-    assert set(re.findall(r"smoke: model (\w+),", proc.stdout)) == classes
+    done = re.findall(r"\[job \d+/(\d+)\] done (\w+)-tracker-s0 ", proc.stdout)
+    assert sorted(name for _, name in done) == sorted(MODELS)
+    assert {total for total, _ in done} == {str(len(MODELS))}
+    jobs = list(tmp_path.glob("outputs/multiruns/smoke/*/*/job.json"))
+    assert len(jobs) == len(MODELS)
 
 
 @pytest.fixture
