@@ -281,13 +281,13 @@ def run_one(opt: str, problem: Problem, budget: int, checkpoints: tuple[int, ...
 def rbf_fitness(seed: int = 12345, n: int = 500, hidden: int = 10) -> tuple:
     """The library's batched WOA-RBF fitness on synthetic 6 -> 6 data; returns (f, lower, upper).
 
-    ``f`` is :func:`ppps_bench.models.metaheuristic_rbf.population_fitness` with the
-    :class:`~ppps_bench.models.metaheuristic_rbf.SearchLayout` and search box of a default
+    ``f`` is one :class:`ppps_bench.models.metaheuristic_rbf.PopulationFitness` (built once) with
+    the :class:`~ppps_bench.models.metaheuristic_rbf.SearchLayout` and search box of a default
     ``WOARBF(n_centers=hidden)`` (centres and per-unit log widths; output weights by ridge least
     squares, as in the paper's Section 5.2), on z-scored inputs ``X ~ U(-1, 1)^(n x 6)`` and
     outputs ``Y = 0.1 sin(X A) B + 0.001 noise``.
     """
-    from ppps_bench.models.metaheuristic_rbf import WOARBF, SearchLayout, population_fitness
+    from ppps_bench.models.metaheuristic_rbf import WOARBF, PopulationFitness, SearchLayout
 
     rng = np.random.default_rng(seed)
     X = rng.uniform(-1.0, 1.0, (n, 6))
@@ -298,8 +298,10 @@ def rbf_fitness(seed: int = 12345, n: int = 500, hidden: int = 10) -> tuple:
     layout = SearchLayout(hidden, 6, 6, model.width == "per_unit", model.paper_literal)
     lower, upper = layout.bounds(Z, tuple(model.width_range), model.weight_bound)
 
+    fitness = PopulationFitness(layout, Z, U, model.ridge)
+
     def f(P: np.ndarray) -> np.ndarray:
-        return population_fitness(np.atleast_2d(P), layout, Z, U, model.ridge)
+        return fitness(np.atleast_2d(P))
 
     return f, lower, upper
 
