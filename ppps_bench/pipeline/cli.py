@@ -174,7 +174,8 @@ def task(cfg: DictConfig) -> float:
         out.print(
             job_line(
                 job, f"done {name} in {time.perf_counter() - t0:.1f} s: " + metrics_text(metrics)
-            )
+            ),
+            soft_wrap=True,  # one line per job, for grep
         )
     else:
         title = (

@@ -15,6 +15,7 @@ content hash (DESIGN.md §5) as the digest, and the cell preset as the context.
 
 from __future__ import annotations
 
+import logging
 import tempfile
 import warnings
 from pathlib import Path
@@ -48,6 +49,17 @@ class DriveErrorModel(mlflow.pyfunc.PythonModel):
             )
         X = frame[list(POSE_AXES)].to_numpy(dtype=float)
         return pd.DataFrame(self.model.predict(X), columns=list(DRIVES), index=frame.index)
+
+
+class _PickleNotice(logging.Filter):
+    """Drop MLflow's per-call notice that ``python_model`` is cloudpickled: what is pickled is
+    the stateless :class:`DriveErrorModel`; the fitted model travels as its own file."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "Passing a Python object as `python_model`" not in record.getMessage()
+
+
+logging.getLogger("mlflow.pyfunc").addFilter(_PickleNotice())
 
 
 def log_model(run_id: str, uri: str, experiment_id: str, model: Any, example: np.ndarray) -> str:
