@@ -1,4 +1,4 @@
-"""``python -m ppps_bench``: the Hydra experiment CLI (see :mod:`ppps_bench.cli`)."""
+"""``python -m ppps_bench``: the Hydra experiment CLI (see :mod:`ppps_bench.pipeline.cli`)."""
 
 from ppps_bench.pipeline.cli import main
 

@@ -1,0 +1,1 @@
+"""From a config to tracked results: CLI, preflight checks, pipeline, sweeper, tracking."""
