@@ -110,12 +110,17 @@ def _hydra() -> Iterator[None]:
         yield
 
 
-def compose(overrides: Sequence[str] = (), config_name: str | None = CONFIG_NAME) -> DictConfig:
-    """The composed config (``config_name=None`` composes only what the overrides select)."""
+def compose(
+    overrides: Sequence[str] = (), config_name: str | None = CONFIG_NAME, with_hydra: bool = False
+) -> DictConfig:
+    """The composed config (``config_name=None`` composes only what the overrides select;
+    ``with_hydra`` keeps the ``hydra`` node)."""
     from hydra import compose as hydra_compose
 
     with _hydra():
-        return hydra_compose(config_name=config_name, overrides=list(overrides))
+        return hydra_compose(
+            config_name=config_name, overrides=list(overrides), return_hydra_config=with_hydra
+        )
 
 
 def compose_group(group: str, name: str, overrides: Sequence[str] = ()) -> DictConfig:

@@ -22,7 +22,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from ppps_bench.config import CONF_PATH, CONFIG_NAME, HYDRA_WHITELIST
+from ppps_bench.config import CONF_PATH, CONFIG_NAME, HYDRA_WHITELIST, compose
 from ppps_bench.kinematics import WorkspaceWarning
 from ppps_bench.measurements import MeasuredDatasetSpec
 from ppps_bench.pipeline.experiment import (
@@ -205,8 +205,36 @@ _hydra_main = hydra.main(
 )(task)
 
 
+#: config groups whose files may declare ``hydra.mode: MULTIRUN`` (a sweep experiment)
+SWEEP_GROUPS = ("experiment", "hparams_search")
+
+
+def declared_multirun(args: list[str]) -> bool:
+    """Whether plain ``args`` (no ``-m``) select an experiment file that declares a multirun.
+
+    Hydra 1.4 takes ``hydra.mode`` only from the primary config or the command line, so
+    ``+experiment=benchmark`` alone would run one job and drop its sweep; composing just the
+    selected files (and the search path) tells. Commands with flags (``--help``, ``--cfg``,
+    ``-m``) are left alone.
+    """
+    if any(a.startswith("-") or a.startswith("hydra.mode=") for a in args):
+        return False
+    group = [a.split("=", 1)[0].lstrip("+~") for a in args]
+    chosen = [a for a, g in zip(args, group, strict=True) if g in SWEEP_GROUPS]
+    if not chosen:
+        return False
+    where = [a for a, g in zip(args, group, strict=True) if g == "hydra.searchpath"]
+    try:
+        cfg = compose([*where, *chosen], with_hydra=True)
+    except Exception:  # Hydra itself reports a bad command line
+        return False
+    return cfg.hydra.mode == RunMode.MULTIRUN
+
+
 def main() -> None:
     """Entry point of ``python -m ppps_bench`` and the ``ppps-bench`` console script."""
+    if declared_multirun(sys.argv[1:]):
+        sys.argv.insert(1, "--multirun")
     _hydra_main()
 
 

@@ -13,6 +13,7 @@ from harness import mlflow_server
 from omegaconf import OmegaConf
 
 from ppps_bench.config import compose, conf_options
+from ppps_bench.pipeline.cli import declared_multirun
 from ppps_bench.pipeline.experiment import ConfigError, build_components
 from ppps_bench.pipeline.tracking import open_client
 from ppps_bench.simulation import preset
@@ -137,6 +138,31 @@ def test_smoke_run_end_to_end(smoke_root):
     assert {"config.yaml", "metrics.json", "trajectory_errors.csv", "test_predictions.csv"} <= names
     assert {"figures", "model", "convergence.csv"} <= names
     assert run.inputs.dataset_inputs[0].tags[0].value == "tracker"
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_an_experiment_that_declares_a_sweep_runs_it_without_dash_m(experiment):
+    """Hydra 1.4 reads ``hydra.mode`` only from the command line: the CLI adds ``-m`` exactly
+    for the experiments whose file sweeps something (else their sweep would be dropped)."""
+    with_hydra = compose([f"+experiment={experiment}"], with_hydra=True)
+    sweeps = bool(OmegaConf.select(with_hydra, "hydra.sweeper.params"))
+    assert declared_multirun([f"+experiment={experiment}", "seed=range(0,2)"]) is sweeps
+
+
+def test_flags_and_explicit_modes_are_left_to_hydra():
+    assert declared_multirun(["+experiment=benchmark"])
+    assert not declared_multirun(["-m", "+experiment=benchmark"])
+    assert not declared_multirun(["+experiment=benchmark", "--cfg", "job"])
+    assert not declared_multirun(["+experiment=benchmark", "hydra.mode=RUN"])
+    assert not declared_multirun(["+experiment=bogus"])  # Hydra reports it
+
+
+@pytest.mark.slow
+def test_a_sweep_experiment_runs_its_jobs_without_dash_m(tmp_path):
+    args = ("+experiment=paper_comparison_quick", "model=none", "seed=0,1", "tracking=off")
+    proc = cli(*args, root=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "[job 2/2] done none-paper-s1" in proc.stdout
 
 
 def test_bad_config_exits_before_computing(tmp_path):
