@@ -252,9 +252,16 @@ def main(argv: list[str] | None = None) -> None:
         futures = [
             pool.submit(run_case, c, s, args.models, args.guards, args.quick) for c, s in cases
         ]
-        for fut in as_completed(futures):
-            records.extend(fut.result())
+        for done, fut in enumerate(as_completed(futures), 1):
+            found = fut.result()
+            records.extend(found)
             progress.advance(task)
+            if not sys.stdout.isatty():  # a log gets one line per case instead of the bar
+                elapsed = time.perf_counter() - t0
+                eta = elapsed / done * (len(cases) - done)
+                case = f"{found[0]['cell']} seed {found[0]['seed']}" if found else "?"
+                line = f"[{done}/{len(cases)}] {case} at {elapsed:.0f} s, ETA {eta:.0f} s"
+                print(line, flush=True)
     wall = time.perf_counter() - t0
     records.sort(key=lambda r: (r["cell"], r["seed"], r["model"], r["guard"]))
     summary = summarize(records)
