@@ -76,13 +76,24 @@ def test_rbf_fitness_is_the_library_fitness_and_matches_a_per_candidate_loop():
 def test_rbf_fitness_calls_the_library(monkeypatch):
     import ppps_bench.models.metaheuristic_rbf as mrbf
 
-    calls = []
-    real = mrbf.population_fitness
-    monkeypatch.setattr(mrbf, "population_fitness", lambda *a: calls.append(a) or real(*a))
+    built, calls = [], []
+    init, call = mrbf.PopulationFitness.__init__, mrbf.PopulationFitness.__call__
+
+    def spy_init(self, layout, *args, **kwargs):
+        built.append(layout)
+        init(self, layout, *args, **kwargs)
+
+    def spy_call(self, positions):
+        calls.append(positions.shape)
+        return call(self, positions)
+
+    monkeypatch.setattr(mrbf.PopulationFitness, "__init__", spy_init)
+    monkeypatch.setattr(mrbf.PopulationFitness, "__call__", spy_call)
     f, lo, hi = bench.rbf_fitness(seed=0, n=30, hidden=2)
-    f(np.random.default_rng(0).uniform(lo, hi, (3, lo.size)))
-    assert len(calls) == 1 and calls[0][0].shape == (3, lo.size)
-    assert isinstance(calls[0][1], mrbf.SearchLayout)
+    for _ in range(2):
+        f(np.random.default_rng(0).uniform(lo, hi, (3, lo.size)))
+    assert len(built) == 1 and isinstance(built[0], mrbf.SearchLayout)  # built once
+    assert calls == [(3, lo.size)] * 2
 
 
 def test_run_one_uses_exactly_the_budget_and_records_checkpoints():
