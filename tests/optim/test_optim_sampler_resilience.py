@@ -52,6 +52,7 @@ def handed(opt_cls, gens=GENS, **kwargs):
 
 
 # ----- a worker process dies; Optuna's heartbeat fails its trial ---------------------------------
+@pytest.mark.slow  # a subprocess or several
 @pytest.mark.filterwarnings("ignore:Heartbeat of storage is supposed to be used with Study")
 def test_dead_worker_is_failed_by_the_heartbeat_and_its_slot_counts_as_inf(tmp_path):
     url = f"sqlite:///{tmp_path / 'crash.db'}"
@@ -298,7 +299,7 @@ WORKER_SPACES = {
 @pytest.mark.parametrize(
     ("sampler_cls", "space"),
     [
-        (WOASampler, "discrete"),
+        pytest.param(WOASampler, "discrete", marks=pytest.mark.slow),
         pytest.param(PSOSampler, "float", marks=pytest.mark.slow),
     ],
 )

@@ -165,6 +165,7 @@ def test_a_sweep_experiment_runs_its_jobs_without_dash_m(tmp_path):
     assert "[job 2/2] done none-paper-s1" in proc.stdout
 
 
+@pytest.mark.slow  # a subprocess or several
 def test_bad_config_exits_before_computing(tmp_path):
     proc = cli("+experiment=smoke", "model.population_size=-5", "tracking=off", root=tmp_path)
     assert proc.returncode == 2
@@ -173,6 +174,7 @@ def test_bad_config_exits_before_computing(tmp_path):
     assert not (tmp_path / "data").exists()  # no dataset was built
 
 
+@pytest.mark.slow  # a subprocess or several
 def test_unknown_model_is_rejected(tmp_path):
     proc = cli("+experiment=smoke", "model=bogus", "tracking=off", root=tmp_path)
     assert proc.returncode != 0

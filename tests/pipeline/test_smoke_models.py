@@ -88,6 +88,7 @@ def test_plugin_model_from_a_user_config_folder(tmp_path, plugin):
     assert "model AffineComp" in proc.stdout
 
 
+@pytest.mark.slow  # a subprocess or several
 def test_plugin_outside_the_allow_list_is_refused_before_work(tmp_path, plugin):
     proc = run_cli(
         "+experiment=smoke", "model=none", "model._target_=mylab.models.AffineComp",
