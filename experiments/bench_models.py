@@ -18,9 +18,9 @@ runs ``+experiment=smoke`` (small data, small models) on 2 seeds.
 Per (cell, model, guard), median [IQR] over seeds of: ``after/mean_position_error_mm``,
 ``after/p95_position_error_mm``, ``harm/fraction_worse``, the count of runs ending worse than
 uncompensated (mean position error after > before), the ratio to
-``floor/mean_position_error_mm`` and ``fit_seconds``. Writes ``models.json`` (every record
-and the summary), ``models.csv``, ``summary.md`` and ``harm.png``; ``--replot`` rebuilds the
-last two from ``models.json``.
+``floor/mean_position_error_mm`` and ``fit_seconds``. Writes ``records.jsonl`` as cases
+finish (removed at the end), ``models.json`` (every record and the summary), ``models.csv``,
+``summary.md`` and ``harm.png``; ``--replot`` rebuilds the last two from ``models.json``.
 """
 
 from __future__ import annotations
@@ -98,9 +98,14 @@ def run_case(
             overrides = [*table[name], f"cell={cell}", f"seed={seed}", f"guard={guard}"]
             if quick:
                 overrides.insert(0, "+experiment=smoke")
-            result = run_config(compose([*overrides, "tracking=off"]))
+            record: dict[str, Any] = {"cell": cell, "seed": seed, "model": name, "guard": guard}
+            try:
+                result = run_config(compose([*overrides, "tracking=off"]))
+            except Exception as exc:  # recorded and reported; the other runs go on
+                out.append(record | {"error": f"{type(exc).__name__}: {exc}"})
+                continue
             m = result.score.metrics
-            record = {"cell": cell, "seed": seed, "model": name, "guard": guard} | m
+            record |= m
             floor = m.get("floor/mean_position_error_mm", 0.0)
             record["floor_ratio"] = m["after/mean_position_error_mm"] / floor if floor else np.nan
             record["worse"] = m["after/mean_position_error_mm"] > m["before/mean_position_error_mm"]
@@ -124,7 +129,7 @@ def stat(values: list[float]) -> dict[str, float]:
 def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Median and quartiles of KEYS per (cell, model, guard), and the runs that got worse."""
     groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
-    for r in records:
+    for r in (r for r in records if "error" not in r):
         groups.setdefault((r["cell"], r["model"], r["guard"]), []).append(r)
     rows = []
     for (cell, model, guard), rs in groups.items():
@@ -175,6 +180,11 @@ def markdown(summary: list[dict[str, Any]], meta: dict[str, Any]) -> str:
                 f"| {fmt(r['floor_ratio'], '.3g')} | {fmt(r['fit_seconds'], '.2f')} |"
             )
         lines.append("")
+    for failed in meta.get("failed", []):
+        lines.append(
+            f"FAILED: {failed['model']} guard={failed['guard']} on {failed['cell']} seed "
+            f"{failed['seed']}: {failed['error']}"
+        )
     guarded = [r for r in summary if r["guard"] != "off"]
     if guarded:
         worst = sum(r["runs_worse"] for r in guarded)
@@ -242,6 +252,8 @@ def main(argv: list[str] | None = None) -> None:
 
     t0 = time.perf_counter()
     records: list[dict[str, Any]] = []
+    partial = args.out / "records.jsonl"  # every finished case at once: nothing is lost
+    partial.write_text("")
     with (
         Progress() as progress,
         ProcessPoolExecutor(
@@ -255,6 +267,8 @@ def main(argv: list[str] | None = None) -> None:
         for done, fut in enumerate(as_completed(futures), 1):
             found = fut.result()
             records.extend(found)
+            with partial.open("a") as f:
+                f.writelines(json.dumps(r, default=float) + "\n" for r in found)
             progress.advance(task)
             if not sys.stdout.isatty():  # a log gets one line per case instead of the bar
                 elapsed = time.perf_counter() - t0
@@ -274,6 +288,7 @@ def main(argv: list[str] | None = None) -> None:
         "quick": args.quick,
         "jobs": args.jobs,
         "wall_seconds": wall,
+        "failed": [r for r in records if "error" in r],
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs",
         "command": "python experiments/bench_models.py "
         + " ".join(argv if argv is not None else sys.argv[1:]),
@@ -285,7 +300,10 @@ def main(argv: list[str] | None = None) -> None:
     pd.DataFrame(records).to_csv(args.out / "models.csv", index=False)
     (args.out / "summary.md").write_text(markdown(summary, meta))
     harm_plot(summary, args.cells, args.out / "harm.png")
+    partial.unlink()
     print(markdown(summary, meta))
+    if meta["failed"]:
+        sys.exit(f"{len(meta['failed'])} run(s) failed: see {args.out / 'summary.md'}")
 
 
 if __name__ == "__main__":

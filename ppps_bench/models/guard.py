@@ -4,7 +4,9 @@
 only, the per-drive range of the targets and the per-axis box of the inputs, each widened by
 ``margin`` of its width on both sides:
 
-* ``clip``: every predicted drive correction is clipped to ``[low_k - m w_k, high_k + m w_k]``;
+* ``clip``: every predicted drive correction is clipped to
+  ``[min(0, low_k - m w_k), max(0, high_k + m w_k)]``: the training range, widened, and always
+  including 0 (no correction is always allowed, so the guard never invents one);
 * ``project``: in addition, an input outside the training box is moved onto the box before
   the model sees it (the model is never asked to extrapolate).
 
@@ -75,7 +77,8 @@ class Guard(Compensator):
         Xa, Ya = self._validated_training_data(X, Y)
         self.model_ = clone(self.model) if isinstance(self.model, BaseEstimator) else self.model
         self.model_.fit(Xa, Ya)
-        self.target_low_, self.target_high_ = _widen(Ya, self.margin)
+        low, high = _widen(Ya, self.margin)
+        self.target_low_, self.target_high_ = np.minimum(low, 0.0), np.maximum(high, 0.0)
         self.box_low_, self.box_high_ = _widen(Xa, self.margin)
         return self
 

@@ -162,6 +162,12 @@ def check_model(model: Any, n_train: int, path: str = "model") -> None:
         )
 
 
+def oracle_in(model: Any) -> Oracle | None:
+    """The :class:`~ppps_bench.models.Oracle` that ``model`` is, or that its guard wraps."""
+    inner = model.model if isinstance(model, Guard) else model
+    return inner if isinstance(inner, Oracle) else None
+
+
 def guarded(model: Any, guard: Any) -> Any:
     """``model`` wrapped in the configured :class:`~ppps_bench.models.guard.Guard` (or not)."""
     mode = str(guard.get("mode", "off"))
@@ -209,7 +215,7 @@ def build_components(cfg: DictConfig) -> Components:
     parts["model"] = guarded(parts["model"], cfg.get("guard") or {"mode": "off"})
     spec = parts["dataset"]
     if isinstance(spec, MeasuredDatasetSpec):  # the file is read and checked here, before work
-        if isinstance(parts["model"], Oracle):
+        if oracle_in(parts["model"]) is not None:
             raise ConfigError(
                 "model", "model=oracle reads a simulated truth: a measured file has none"
             )
@@ -272,8 +278,9 @@ def run(
     cache = cfg.paths.get("cache_dir")
     dataset = build_dataset(cell, spec, seed, trajectory, cache)
     model = components.model
-    if isinstance(model, Oracle):
-        model.set_params(cell=cell)  # the one reference allowed to read the simulated truth
+    oracle = oracle_in(model)
+    if oracle is not None:
+        oracle.set_params(cell=cell)  # the one reference allowed to read the simulated truth
     t0 = time.perf_counter()
     with reporter if reporter is not None else nullcontext():
         model.fit(dataset.X_train, dataset.Y_train)
@@ -306,7 +313,7 @@ def run_measured(
     split (``validation/*``), the deviation on its test split against the measured targets
     (``prediction/eps_*``) and, with ``dataset.tracker_sigma_mm``, the noise floor."""
     seed, mech, model = int(cfg.seed), components.mechanism, components.model
-    if isinstance(model, Oracle):
+    if oracle_in(model) is not None:
         raise ConfigError(
             "model", "model=oracle needs a simulated cell: a measured file has no truth"
         )

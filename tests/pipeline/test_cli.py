@@ -92,6 +92,16 @@ def test_a_guarded_model_cannot_be_guarded_twice(tmp_path):
         build_components(cfg)
 
 
+def test_a_guarded_oracle_still_reads_the_cell(tmp_path):
+    """``guard=clip`` wraps the oracle; run() still hands it the simulated cell."""
+    from ppps_bench.pipeline.experiment import run_config
+
+    cfg = compose_cfg("+experiment=smoke", "model=oracle", "guard=clip", tmp_path=tmp_path)
+    metrics = run_config(cfg).score.metrics
+    assert metrics["after/mean_position_error_mm"] < 1e-9 < metrics["before/mean_position_error_mm"]
+    assert metrics["guard/fraction_clipped"] == 0.0
+
+
 # ---------------------------------------------------------------- the real CLI
 @pytest.fixture(scope="module")
 def smoke_root(tmp_path_factory):
