@@ -244,8 +244,11 @@ def killed_single_run() -> Outcome:
             cli(root, "+experiment=smoke", "model=linear"), capture_output=True, text=True, cwd=root
         )
         out.seconds = time.perf_counter() - t0
-        out.mlflow = f"{left} -> {mlflow_states(root)}"
-        out.ok = started and "closed 1 run(s) KILLED" in nxt.stderr and "RUNNING" not in out.mlflow
+        after = mlflow_states(root)
+        out.mlflow = f"{left} -> {after}"
+        out.ok = started and "closed 1 run(s) KILLED" in nxt.stderr and "RUNNING" not in after
+        if not out.ok:
+            out.note = f"exit {nxt.returncode}: " + " | ".join(nxt.stderr.strip().splitlines()[-3:])
     return out
 
 
