@@ -221,6 +221,45 @@ class PlainRun:
         return float(np.max(np.abs(plain / ref - 1.0)))
 
 
+def measure(
+    seeds: list[int], repeats: int, models: list[str], with_old: bool, extra: dict[str, Any]
+) -> tuple[list[dict], dict[str, float]]:
+    """Every (seed, model, repeat) timed in this process: records, plain-vs-library agreement."""
+    records: list[dict] = []
+    agreement: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as root:
+        for seed in seeds:
+            X, Y = paper_training_set(seed, root)
+            for name in models:
+                cls, old_cls = MODELS[name], OLD_MODELS[name]
+                plain = PlainRun(X, Y, seed, cls(**extra))
+                agreement[f"{name}_s{seed}"] = plain.agreement()
+                # warm-up: allocators, MKL/OpenBLAS dispatch, imports
+                timed_fit(cls, X, Y, seed, max_iter=5)
+                if with_old:
+                    timed_fit(old_cls, X, Y, seed, max_iter=5)
+                plain(5)
+                for rep in range(repeats):
+                    jobs: list[tuple[str, Any]] = [
+                        ("fit", partial(timed_fit, cls, X, Y, seed, **extra)),
+                        ("plain", plain),
+                    ]
+                    if with_old:
+                        jobs.append(("old", partial(timed_fit, old_cls, X, Y, seed, **extra)))
+                    shift = (rep + seed) % len(jobs)
+                    rec: dict[str, Any] = {"model": name, "seed": seed, "repeat": rep}
+                    for key, job in jobs[shift:] + jobs[:shift]:
+                        out = job()
+                        rec["plain_seconds" if key == "plain" else key] = out
+                    records.append(rec)
+                    line = f"{name} seed {seed} rep {rep}: fit {rec['fit']['seconds']:.2f} s"
+                    line += f", plain {rec['plain_seconds']:.2f} s"
+                    if with_old:
+                        line += f", old {rec['old']['seconds']:.2f} s"
+                    print(line, flush=True)
+    return records, agreement
+
+
 def seed_list(spec: str) -> list[int]:
     """``"0-4"`` -> [0, 1, 2, 3, 4]; ``"0,3,7"`` -> [0, 3, 7]."""
     seeds: list[int] = []
@@ -334,39 +373,8 @@ def main() -> None:
     with_old = not args.no_old
     load_before = os.getloadavg()
 
-    records: list[dict] = []
-    agreement: dict[str, float] = {}
     t_all = time.perf_counter()
-    with tempfile.TemporaryDirectory() as root:
-        for seed in seeds:
-            X, Y = paper_training_set(seed, root)
-            for name in args.models:
-                cls, old_cls = MODELS[name], OLD_MODELS[name]
-                plain = PlainRun(X, Y, seed, cls(**extra))
-                agreement[f"{name}_s{seed}"] = plain.agreement()
-                # warm-up: allocators, MKL/OpenBLAS dispatch, imports
-                timed_fit(cls, X, Y, seed, max_iter=5)
-                if with_old:
-                    timed_fit(old_cls, X, Y, seed, max_iter=5)
-                plain(5)
-                for rep in range(repeats):
-                    jobs: list[tuple[str, Any]] = [
-                        ("fit", partial(timed_fit, cls, X, Y, seed, **extra)),
-                        ("plain", plain),
-                    ]
-                    if with_old:
-                        jobs.append(("old", partial(timed_fit, old_cls, X, Y, seed, **extra)))
-                    shift = (rep + seed) % len(jobs)
-                    rec: dict[str, Any] = {"model": name, "seed": seed, "repeat": rep}
-                    for key, job in jobs[shift:] + jobs[:shift]:
-                        out = job()
-                        rec["plain_seconds" if key == "plain" else key] = out
-                    records.append(rec)
-                    line = f"{name} seed {seed} rep {rep}: fit {rec['fit']['seconds']:.2f} s"
-                    line += f", plain {rec['plain_seconds']:.2f} s"
-                    if with_old:
-                        line += f", old {rec['old']['seconds']:.2f} s"
-                    print(line, flush=True)
+    records, agreement = measure(seeds, repeats, args.models, with_old, extra)
     rows = summarize(records, args.models, with_old)
     flop = flop_per_iteration(50, 500, 20, 6, 6)
     lines = table(rows, with_old)

@@ -21,6 +21,11 @@ uncompensated (mean position error after > before), the ratio to
 ``floor/mean_position_error_mm`` and ``fit_seconds``. Writes ``records.jsonl`` as cases
 finish (removed at the end), ``models.json`` (every record and the summary), ``models.csv``,
 ``summary.md`` and ``harm.png``; ``--replot`` rebuilds the last two from ``models.json``.
+
+After the pool has finished, the paper-scale WOA-RBF / PSO-RBF fit is timed against the plain
+arithmetic it has to do, in this one process (``bench_fit_speed.measure``: seeds 0-4, 2
+repeats; issue 13's goal fit / plain <= 1 and fit < 2 s). ``--no-fit-speed`` skips it;
+``--replot --fit-speed`` measures it again into ``models.json``.
 """
 
 from __future__ import annotations
@@ -142,6 +147,26 @@ def summarize(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
+def fit_speed(quick: bool) -> dict[str, Any]:
+    """Fit vs plain-arithmetic seconds of the paper-scale WOA/PSO-RBF fit, in this process."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_fit_speed as speed
+
+    seeds, repeats = ([0, 1], 1) if quick else ([0, 1, 2, 3, 4], 2)
+    extra = {"max_iter": 50} if quick else {}
+    load = os.getloadavg()[0]
+    records, _ = speed.measure(seeds, repeats, list(speed.MODELS), False, extra)
+    rows = speed.summarize(records, list(speed.MODELS), False)
+    return {
+        "seeds": seeds,
+        "repeats": repeats,
+        "quick": quick,
+        "loadavg": [load, os.getloadavg()[0]],
+        "rows": rows,
+        "table": speed.table(rows, False),
+    }
+
+
 def fmt(s: dict[str, float], spec: str) -> str:
     if not np.isfinite(s["median"]):
         return "—"
@@ -192,6 +217,20 @@ def markdown(summary: list[dict[str, Any]], meta: dict[str, Any]) -> str:
             f"With a guard, {worst} of {sum(r['n_seeds'] for r in guarded)} runs ended worse than "
             "uncompensated."
         )
+    speed = meta.get("fit_speed")
+    if speed:
+        lines += [
+            "",
+            "## Fit speed: paper-scale WOA-RBF / PSO-RBF fit vs its plain arithmetic",
+            "",
+            f"Seeds {speed['seeds']}, {speed['repeats']} repeat(s), all in this one process "
+            f"after the pool (load average {speed['loadavg'][0]:.1f} -> "
+            f"{speed['loadavg'][1]:.1f}); medians. `plain`: the same arithmetic written out in "
+            "batched torch float64 (`experiments/bench_fit_speed.py`, which also times the old "
+            "implementation).",
+            "",
+            *speed["table"],
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -238,9 +277,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--jobs", type=int, default=1, help="worker processes")
     parser.add_argument("--out", type=Path, default=Path("experiments/results/models"))
     parser.add_argument("--replot", action="store_true", help="rewrite summary.md and the PNG")
+    parser.add_argument(
+        "--fit-speed",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="time the WOA/PSO-RBF fit vs its plain arithmetic (default: on, off with --replot)",
+    )
     args = parser.parse_args(argv)
     if args.replot:
         saved = json.loads((args.out / "models.json").read_text())
+        if args.fit_speed:
+            saved["meta"]["fit_speed"] = fit_speed(saved["meta"]["quick"])
+            (args.out / "models.json").write_text(json.dumps(saved, indent=1, default=float))
         (args.out / "summary.md").write_text(markdown(saved["summary"], saved["meta"]))
         harm_plot(saved["summary"], saved["meta"]["cells"], args.out / "harm.png")
         return
@@ -277,6 +325,7 @@ def main(argv: list[str] | None = None) -> None:
                 line = f"[{done}/{len(cases)}] {case} at {elapsed:.0f} s, ETA {eta:.0f} s"
                 print(line, flush=True)
     wall = time.perf_counter() - t0
+    speed = fit_speed(args.quick) if args.fit_speed is not False else None
     records.sort(key=lambda r: (r["cell"], r["seed"], r["model"], r["guard"]))
     summary = summarize(records)
     meta = {
@@ -288,6 +337,7 @@ def main(argv: list[str] | None = None) -> None:
         "quick": args.quick,
         "jobs": args.jobs,
         "wall_seconds": wall,
+        "fit_speed": speed,
         "failed": [r for r in records if "error" in r],
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs",
         "command": "python experiments/bench_models.py "
