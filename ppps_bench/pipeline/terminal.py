@@ -3,6 +3,7 @@ and the summary of a sweep. Everything printed passes :func:`~.secrets.redact`."
 
 from __future__ import annotations
 
+import re
 import sys
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
@@ -25,6 +26,18 @@ HEADLINE = (
     ("improvement/mean_pose_pct", "paper metric [%]", ".1f"),
     ("fit_seconds", "fit [s]", ".2f"),
 )
+#: the same for a measured dataset, which has no truth to score a trajectory against
+MEASURED_HEADLINE = (
+    ("validation/rmse_drive_mm", "CV drive RMS [mm]", ".4g"),
+    ("validation/rmse_position_mm", "as pose RMS [mm]", ".4g"),
+    ("floor/mean_position_error_mm", "noise floor [mm]", ".4g"),
+    ("fit_seconds", "fit [s]", ".2f"),
+)
+
+
+def headline(metrics: Sequence[Mapping[str, float]]) -> tuple[tuple[str, str, str], ...]:
+    """:data:`HEADLINE` where any job was scored on a trajectory, else :data:`MEASURED_HEADLINE`."""
+    return HEADLINE if any(HEADLINE[0][0] in m for m in metrics) else MEASURED_HEADLINE
 
 
 def console() -> Console:
@@ -151,15 +164,29 @@ def job_line(job: str, what: str) -> str:
 def metrics_text(metrics: Mapping[str, float]) -> str:
     """The headline metrics of one job, on one line."""
     return ", ".join(
-        f"{label} {format(metrics[key], spec)}" for key, label, spec in HEADLINE if key in metrics
+        f"{label} {format(metrics[key], spec)}"
+        for key, label, spec in headline([metrics])
+        if key in metrics
     )
 
 
 def one_line_warnings() -> None:
-    """Warnings as one ``warning (Category): message`` line on stderr."""
+    """Warnings as one ``warning (Category): message`` line on stderr.
+
+    Ours are shown every time (each says something about this job); a library's warning is
+    shown once per process and kind, its numbers ignored (scikit-learn's GP warns once per
+    kernel dimension and fold)."""
+    seen: set[tuple[str, str]] = set()
 
     def show(message: Any, category: Any, *args: Any, **kwargs: Any) -> None:
-        print(redact(f"warning ({category.__name__}): {message}"), file=sys.stderr)
+        text = str(message)
+        if not category.__module__.startswith("ppps_bench"):
+            kind = (category.__name__, re.sub(r"\d+(\.\d+)?", "#", text))
+            if kind in seen:
+                return
+            seen.add(kind)
+            text += " (shown once)"
+        print(redact(f"warning ({category.__name__}): {text}"), file=sys.stderr)
 
     warnings.showwarning = show
 
@@ -175,9 +202,11 @@ def summary_table(rows: Sequence[Mapping[str, Any]], kind: str, metric: str | No
     ``rows`` hold ``label`` (model config), ``seed``, ``trial``, ``metrics`` and ``ok``.
     """
     ok = [r for r in rows if r["ok"]]
+    columns = headline([r["metrics"] for r in ok])
     if kind == "optuna" and metric:
         table = Table(title=f"best 5 of {len(ok)} trials by {metric}")
-        for col in ("trial", "params", metric, "pos. err. after [mm]"):
+        shown_key, shown_label, _ = columns[0] if columns[0][0] != metric else columns[1]
+        for col in ("trial", "params", metric, shown_label):
             table.add_column(col, justify="right" if col != "params" else "left")
         ranked = sorted(ok, key=lambda r: r["metrics"].get(metric, np.inf))
         if rows and rows[0].get("direction") == "maximize":
@@ -187,24 +216,24 @@ def summary_table(rows: Sequence[Mapping[str, Any]], kind: str, metric: str | No
                 str(r.get("trial", "?")),
                 r.get("shown", ""),
                 f"{r['metrics'].get(metric, float('nan')):.5g}",
-                f"{r['metrics'].get('after/mean_position_error_mm', float('nan')):.4g}",
+                f"{r['metrics'].get(shown_key, float('nan')):.4g}",
             )
         return table
     table = Table(title=f"median over seeds of {len(ok)} finished job(s)")
     table.add_column("model")
     table.add_column("jobs", justify="right")
-    for _, label, _ in HEADLINE:
+    for _, label, _ in columns:
         table.add_column(label, justify="right")
     groups: dict[str, list[Mapping[str, Any]]] = {}
     for r in ok:
         key = f"{r['label']} ({r['group']})" if r.get("group") else r["label"]
         groups.setdefault(key, []).append(r)
     order = sorted(
-        groups, key=lambda g: _median([r["metrics"].get(HEADLINE[0][0], np.inf) for r in groups[g]])
+        groups, key=lambda g: _median([r["metrics"].get(columns[0][0], np.inf) for r in groups[g]])
     )
     for label in order:
         cells = [label, str(len(groups[label]))]
-        for key, _, spec in HEADLINE:
+        for key, _, spec in columns:
             cells.append(
                 format(_median([r["metrics"].get(key, np.nan) for r in groups[label]]), spec)
             )

@@ -560,13 +560,14 @@ def best_row(rows: list[dict[str, Any]], metric: str, direction: str) -> dict[st
 def summary_metrics(rows: list[dict[str, Any]]) -> dict[str, float]:
     """``median/<model config>/<metric>`` over a parent's finished jobs, for the headline
     metrics: what a collapsed sweep shows in the MLflow UI."""
-    from ppps_bench.pipeline.terminal import HEADLINE
+    from ppps_bench.pipeline.terminal import headline
 
     out: dict[str, float] = {}
     labels = sorted({r["label"] for r in rows})
+    columns = headline([r["metrics"] for r in rows])
     for label in labels:
         mine = [r["metrics"] for r in rows if r["label"] == label]
-        for key, _, _ in HEADLINE:
+        for key, _, _ in columns:
             values = [m[key] for m in mine if key in m and np.isfinite(m[key])]
             if values:
                 out[f"median/{label}/{key}"] = float(np.median(values))
