@@ -125,3 +125,28 @@ def test_the_pipeline_refuses_a_bad_file_or_too_few_rows_before_work(tmp_path, c
                    "model=oracle", "tracking=off"])  # fmt: skip
     with pytest.raises(ConfigError, match="oracle"):
         build_components(cfg)
+
+
+@pytest.mark.slow
+def test_a_campaign_with_time_and_temperature_gets_its_drift_plot(tmp_path, campaign):
+    """The CV residual per training pose is written beside its timestamp and temperature."""
+    import pandas as pd
+
+    from ppps_bench.pipeline.experiment import run_config
+    from ppps_bench.pipeline.outputs import write_outputs
+
+    path = write(tmp_path, campaign)
+    cfg = compose([f"paths.root_dir={tmp_path}", "dataset=measured", f"dataset.path={path}",
+                   "model=linear", "validation.folds=3", "tracking=off",
+                   f"paths.output_dir={tmp_path / 'run'}"])  # fmt: skip
+    result = run_config(cfg)
+    art = write_outputs(result, cfg, tmp_path / "run")
+    frame = pd.read_csv(art / "cv_residuals.csv")
+    train = result.dataset.train_idx
+    assert len(frame) == len(train) and len(train) < campaign.n
+    np.testing.assert_array_equal(frame["time [s]"], campaign.timestamp[train])
+    np.testing.assert_array_equal(frame["temperature [°C]"], campaign.temperature_c[train])
+    residual = frame[[c for c in frame if c.startswith("cv_residual_")]].to_numpy()
+    rms = np.sqrt(np.mean(residual**2))
+    np.testing.assert_allclose(rms, result.score.metrics["validation/rmse_drive_mm"], rtol=1e-12)
+    assert (art / "figures" / "drift.png").stat().st_size > 10_000
