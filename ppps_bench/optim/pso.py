@@ -33,6 +33,8 @@ PSO_PRESETS: dict[str, dict[str, Any]] = {
     "linear": {"w": 0.9, "w_end": 0.4, "c1": 2.0, "c2": 2.0},
 }
 CONSTRICTION = PSO_PRESETS["constriction"]
+#: defaults of a step: the velocity limit (fraction of the box width) and the wall rule
+PSO_STEP: dict[str, Any] = {"velocity_clamp": 0.2, "bound_handling": "clip_zero"}
 
 
 def pso_velocity(
@@ -98,8 +100,8 @@ class PSO(PopulationOptimizer):
         w_end: float | None = CONSTRICTION["w_end"],
         c1: float = CONSTRICTION["c1"],
         c2: float = CONSTRICTION["c2"],
-        velocity_clamp: float | None = 0.2,
-        bound_handling: str = "clip_zero",
+        velocity_clamp: float | None = PSO_STEP["velocity_clamp"],
+        bound_handling: str = PSO_STEP["bound_handling"],
         tol: float | None = None,
         stall_iter: int | None = None,
         stall_tol: float = 0.0,

@@ -114,8 +114,8 @@ from optuna.trial import FrozenTrial, TrialState
 from ppps_bench.checks import SEED, validate
 from ppps_bench.optim._space import BoxSpace, is_supported
 from ppps_bench.optim.base import DEFAULTS, OptimizerState, PopulationOptimizer, resolve_entropy
-from ppps_bench.optim.pso import CONSTRICTION, PSO
-from ppps_bench.optim.woa import WOA
+from ppps_bench.optim.pso import CONSTRICTION, PSO, PSO_STEP
+from ppps_bench.optim.woa import WOA, WOA_MOVE
 
 #: trial system attr that a runner sets to True on a trial it asked but will not run (then it
 #: tells FAIL): the trial gives its slot to the next trial instead of counting as +inf
@@ -981,8 +981,8 @@ class WOASampler(PopulationSampler):
         population_size: int = DEFAULTS["population_size"],
         max_iter: int = DEFAULTS["max_iter"],
         *,
-        variant: str = "reference",
-        b: float = 1.0,
+        variant: str = WOA_MOVE["variant"],
+        b: float = WOA_MOVE["b"],
         seed: int | None = None,
         search_space: dict[str, BaseDistribution] | None = None,
         independent_sampler: BaseSampler | None = None,
@@ -1032,8 +1032,8 @@ class PSOSampler(PopulationSampler):
         w_end: float | None = CONSTRICTION["w_end"],
         c1: float = CONSTRICTION["c1"],
         c2: float = CONSTRICTION["c2"],
-        velocity_clamp: float | None = 0.2,
-        bound_handling: str = "clip_zero",
+        velocity_clamp: float | None = PSO_STEP["velocity_clamp"],
+        bound_handling: str = PSO_STEP["bound_handling"],
         seed: int | None = None,
         search_space: dict[str, BaseDistribution] | None = None,
         independent_sampler: BaseSampler | None = None,

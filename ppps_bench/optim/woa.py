@@ -27,6 +27,8 @@ from ppps_bench.checks import POSITIVE, one_of
 from ppps_bench.optim.base import DEFAULTS, OptimizerState, PopulationOptimizer
 
 WOA_VARIANTS = ("reference", "whole_vector")
+#: defaults of the move: the spiral's shape constant ``b`` and the exploration variant
+WOA_MOVE: dict[str, Any] = {"b": 1.0, "variant": "reference"}
 
 
 def woa_move(
@@ -35,8 +37,8 @@ def woa_move(
     frac: float,
     rng: np.random.Generator,
     *,
-    b: float = 1.0,
-    variant: str = "reference",
+    b: float = WOA_MOVE["b"],
+    variant: str = WOA_MOVE["variant"],
 ) -> np.ndarray:
     """One WOA move of all whales; ``frac = t / max_iter`` in [0, 1] sets ``a`` and ``a2``.
 
@@ -89,8 +91,8 @@ class WOA(PopulationOptimizer):
         population_size: int = DEFAULTS["population_size"],
         max_iter: int = DEFAULTS["max_iter"],
         *,
-        variant: str = "reference",
-        b: float = 1.0,
+        variant: str = WOA_MOVE["variant"],
+        b: float = WOA_MOVE["b"],
         tol: float | None = None,
         stall_iter: int | None = None,
         stall_tol: float = 0.0,

@@ -3,5 +3,5 @@
 _target_: ppps_bench.optim.WOASampler
 population_size: 6
 max_iter: 5
-variant: reference
+variant: ${default:}
 seed: ${seed}
