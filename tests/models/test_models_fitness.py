@@ -22,14 +22,6 @@ K, D, M = 6, 6, 6
 RIDGE = 1e-8
 
 
-@pytest.fixture(scope="module")
-def standardized():
-    X, Y, *_ = synthetic_dataset(n_train=120, n_test=1, seed=3)
-    Z = (X - X.mean(0)) / X.std(0)
-    U = (Y - Y.mean(0)) / Y.std(0)
-    return Z, U
-
-
 def population(layout, Z, seed, pop=7):
     lo, hi = layout.bounds(Z, (0.1, 10.0), 3.0)
     return lo + np.random.default_rng(seed).random((pop, layout.size)) * (hi - lo)

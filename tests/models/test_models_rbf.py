@@ -14,14 +14,6 @@ K, D, M = 6, 6, 6
 RIDGE = 1e-8
 
 
-@pytest.fixture(scope="module")
-def standardized():
-    X, Y, *_ = synthetic_dataset(n_train=120, n_test=1, seed=3)
-    Z = (X - X.mean(0)) / X.std(0)
-    U = (Y - Y.mean(0)) / Y.std(0)
-    return Z, U
-
-
 def single_network_mse(z_fit, u_fit, centers, sigma, z_eval=None, u_eval=None, weights=None):
     """One network, written out from Eq. 12 and the documented ridge rule."""
     sigma = np.broadcast_to(sigma, (centers.shape[0],))
