@@ -27,7 +27,7 @@ The named configs ``conf/model/*.yaml`` are the registry
 (``ppps_bench.config.conf_options("model")``).
 """
 
-from ppps_bench.models.base import Compensator, PoseInputTags
+from ppps_bench.models.base import Compensator, PoseCompensator, PoseInputTags
 from ppps_bench.models.calibration import KinematicCalibration
 from ppps_bench.models.gp import GPCompensator
 from ppps_bench.models.guard import Guard
@@ -52,6 +52,7 @@ __all__ = [
     "NoCompensation",
     "Oracle",
     "PolynomialRidge",
+    "PoseCompensator",
     "PoseInputTags",
     "RBFNetwork",
     "load_model",

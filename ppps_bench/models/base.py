@@ -199,3 +199,14 @@ class Compensator(MultiOutputMixin, RegressorMixin, BaseEstimator):
     def load(cls, path: str | Path) -> Self:
         """Load a model saved by :meth:`save`; the file must hold this very class."""
         return load_model(path, expected=cls)
+
+
+class PoseCompensator(Compensator):
+    """A compensator of the mechanism itself: X must be poses (N, 6) and Y the six drive
+    errors (N, 6), which its tags declare (``poses``, not single-output)."""
+
+    def __sklearn_tags__(self) -> Tags:
+        tags = super().__sklearn_tags__()
+        tags.input_tags.poses = True
+        tags.target_tags.single_output = False
+        return tags

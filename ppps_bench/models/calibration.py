@@ -26,14 +26,13 @@ from typing import Any, ClassVar, Self
 
 import numpy as np
 from scipy.optimize import least_squares
-from sklearn.utils import Tags
 from sklearn.utils.validation import check_is_fitted
 
 from ppps_bench.checks import FRACTION, POSITIVE_INT, Interval
 from ppps_bench.kinematics.mechanism import Mechanism
 from ppps_bench.kinematics.structural_errors import N_ERRORS
 from ppps_bench.models._state import check_arrays, check_int, require
-from ppps_bench.models.base import Compensator
+from ppps_bench.models.base import PoseCompensator
 
 
 def identifiable_basis(J0: np.ndarray, rtol: float) -> tuple[np.ndarray, np.ndarray, int]:
@@ -49,7 +48,7 @@ def identifiable_basis(J0: np.ndarray, rtol: float) -> tuple[np.ndarray, np.ndar
     return scale[:, None] * Vt[:rank].T, s, rank
 
 
-class KinematicCalibration(Compensator):
+class KinematicCalibration(PoseCompensator):
     """Identify the identifiable part of the 72 structural errors by LM (module doc).
 
     Args:
@@ -85,12 +84,6 @@ class KinematicCalibration(Compensator):
         self.rtol = rtol
         self.max_nfev = max_nfev
         self.tol = tol
-
-    def __sklearn_tags__(self) -> Tags:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.poses = True
-        tags.target_tags.single_output = False
-        return tags
 
     def fit(self, X: Any, Y: Any) -> Self:
         """Identify ``errors_`` from poses X (N, 6) [mm, deg] and drive errors Y (N, 6) mm."""

@@ -18,16 +18,15 @@ from typing import Any, ClassVar, Self
 
 import numpy as np
 from sklearn.base import clone
-from sklearn.utils import Tags
 
 from ppps_bench.checks import HasMethods
 from ppps_bench.models._state import require
-from ppps_bench.models.base import Compensator, check_nested_state
+from ppps_bench.models.base import PoseCompensator, check_nested_state
 from ppps_bench.models.calibration import KinematicCalibration
 from ppps_bench.models.gp import GPCompensator
 
 
-class HybridCompensator(Compensator):
+class HybridCompensator(PoseCompensator):
     """Kinematic calibration, then ``residual`` on its remaining drive error (module doc).
 
     Args:
@@ -49,12 +48,6 @@ class HybridCompensator(Compensator):
     def __init__(self, calibration: Any = None, residual: Any = None) -> None:
         self.calibration = calibration
         self.residual = residual
-
-    def __sklearn_tags__(self) -> Tags:
-        tags = super().__sklearn_tags__()
-        tags.input_tags.poses = True
-        tags.target_tags.single_output = False
-        return tags
 
     def _parts(self) -> tuple[Any, Any]:
         calibration = (

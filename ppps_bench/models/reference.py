@@ -10,7 +10,7 @@ from sklearn.utils import Tags
 
 from ppps_bench.checks import HasMethods
 from ppps_bench.models._state import check_arrays
-from ppps_bench.models.base import Compensator
+from ppps_bench.models.base import Compensator, PoseCompensator
 
 
 class NoCompensation(Compensator):
@@ -53,7 +53,7 @@ class NoCompensation(Compensator):
             raise ValueError("constant_ must be zero")
 
 
-class Oracle(Compensator):
+class Oracle(PoseCompensator):
     """Predicts the exact drive error ``IK_real(P) - IK_nom(P)`` of a simulated cell.
 
     ``cell`` is a :class:`ppps_bench.simulation.Cell` (anything with ``drive_error(poses)``);
@@ -72,8 +72,6 @@ class Oracle(Compensator):
 
     def __sklearn_tags__(self) -> Tags:
         tags = super().__sklearn_tags__()
-        tags.input_tags.poses = True
-        tags.target_tags.single_output = False
         tags.requires_fit = False
         return tags
 
