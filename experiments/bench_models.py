@@ -173,7 +173,56 @@ def fmt(s: dict[str, float], spec: str) -> str:
     return f"{s['median']:{spec}} [{s['q25']:{spec}}, {s['q75']:{spec}}]"
 
 
-def markdown(summary: list[dict[str, Any]], meta: dict[str, Any]) -> str:
+def verdict(records: list[dict[str, Any]], cells: list[str]) -> list[str]:
+    """One row per model: per cell the median error after (guard off), and the worst run's
+    after / before with the guard off -> clip; then the runs that ended worse, off -> clip."""
+    ok = [r for r in records if "error" not in r]
+    head = ["model"] + [f"{c}: median after [mm]; worst after/before, off -> clip" for c in cells]
+    lines = ["| " + " | ".join([*head, "runs worse, off -> clip"]) + " |"]
+    lines.append("|" + "---|" * (len(head) + 1))
+    models = sorted(
+        {r["model"] for r in ok},
+        key=lambda m: np.median(
+            [
+                r["after/mean_position_error_mm"]
+                for r in ok
+                if r["model"] == m and r["guard"] == "off"
+            ]
+            or [np.inf]
+        ),
+    )
+    for m in models:
+        cells_text, worse = [], {}
+        for cell in cells:
+            mine = [r for r in ok if r["model"] == m and r["cell"] == cell]
+            off = [r for r in mine if r["guard"] == "off"]
+            clip = [r for r in mine if r["guard"] == "clip"]
+            if not off:
+                cells_text.append("—")
+                continue
+
+            def worst(rs: list[dict[str, Any]]) -> str:
+                if not rs:
+                    return "—"
+                after, before = "after/mean_position_error_mm", "before/mean_position_error_mm"
+                return f"{max(r[after] / r[before] for r in rs):.3g}"
+
+            median = np.median([r["after/mean_position_error_mm"] for r in off])
+            cells_text.append(f"{median:.3g}; {worst(off)} -> {worst(clip)}")
+        for guard in ("off", "clip"):
+            worse[guard] = sum(r["worse"] for r in ok if r["model"] == m and r["guard"] == guard)
+        runs = sum(1 for r in ok if r["model"] == m and r["guard"] == "off")
+        lines.append(
+            f"| {m} | "
+            + " | ".join(cells_text)
+            + f" | {worse['off']} -> {worse['clip']} of {runs} |"
+        )
+    return lines
+
+
+def markdown(
+    summary: list[dict[str, Any]], meta: dict[str, Any], records: list[dict[str, Any]]
+) -> str:
     lines = [
         "# Compensation models with and without the guard: median [IQR] over seeds",
         "",
@@ -184,6 +233,10 @@ def markdown(summary: list[dict[str, Any]], meta: dict[str, Any]) -> str:
         f"{PAPER_POSITION_MM[0]} -> {PAPER_POSITION_MM[1]} mm. 'worse' = runs whose mean "
         "position error after exceeds before; the floor ratio is after / "
         "`floor/mean_position_error_mm` (— without measurement noise, where the floor is 0).",
+        "",
+        "## Verdict",
+        "",
+        *verdict(records, meta["cells"]),
         "",
     ]
     for cell in meta["cells"]:
@@ -234,34 +287,56 @@ def markdown(summary: list[dict[str, Any]], meta: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def harm_plot(summary: list[dict[str, Any]], cells: list[str], path: Path) -> None:
+def harm_plot(records: list[dict[str, Any]], cells: list[str], path: Path) -> None:
+    """Per cell and model: the median and the worst run of after / before (mean position
+    error), guard off vs clip; right of the line at 1 the run made the positioner worse."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(cells), figsize=(5.5 * len(cells), 4.5), squeeze=False)
+    ok = [r for r in records if "error" not in r and r["model"] not in ("none", "oracle")]
+    fig, axes = plt.subplots(1, len(cells), figsize=(5.5 * len(cells), 4.8), squeeze=False)
     for ax, cell in zip(axes[0], cells, strict=True):
-        rows = [r for r in summary if r["cell"] == cell]
-        models = list(dict.fromkeys(r["model"] for r in rows))
+        rows = [r for r in ok if r["cell"] == cell]
+        models = sorted(
+            {r["model"] for r in rows},
+            key=lambda m: np.median(
+                [r["after/mean_position_error_mm"] for r in rows if r["model"] == m]
+            ),
+        )
         for k, guard in enumerate(sorted({r["guard"] for r in rows})):
-            by = {
-                r["model"]: r["after/mean_position_error_mm"] for r in rows if r["guard"] == guard
+            ratio = {
+                m: np.array(
+                    [
+                        r["after/mean_position_error_mm"] / r["before/mean_position_error_mm"]
+                        for r in rows
+                        if r["model"] == m and r["guard"] == guard
+                    ]
+                )
+                for m in models
             }
-            med = np.array([by[m]["median"] if m in by else np.nan for m in models])
-            lo = np.array([by[m]["q25"] if m in by else np.nan for m in models])
-            hi = np.array([by[m]["q75"] if m in by else np.nan for m in models])
-            y = np.arange(len(models)) + 0.2 * (k - 0.5)
-            ax.errorbar(
-                med, y, xerr=[med - lo, hi - med], fmt="o", capsize=3, label=f"guard={guard}"
-            )
+            y = np.arange(len(models)) + 0.22 * (k - 0.5)
+            color = f"C{k}"
+            ax.scatter([np.median(ratio[m]) for m in models], y, marker="o", color=color,
+                       label=f"guard={guard}: median")  # fmt: skip
+            ax.scatter([ratio[m].max() for m in models], y, marker="x", color=color,
+                       label=f"guard={guard}: worst run")  # fmt: skip
+        ax.axvline(1.0, color="k", lw=1)
+        lowest = min(
+            r["after/mean_position_error_mm"] / r["before/mean_position_error_mm"] for r in rows
+        )
+        ax.axvspan(1.0, 10.0, color="0.9")
+        ax.set_xlim(lowest / 3.0, 10.0)
+        ax.text(1.2, len(models) - 0.6, "worse than\nuncompensated", fontsize=7, va="bottom")
         ax.set_yticks(np.arange(len(models)), models)
         ax.set_xscale("log")
-        ax.set_xlabel("mean position error after [mm] (median, IQR)")
-        ax.set_title(f"cell {cell}")
-        ax.grid(True, axis="x", which="both", alpha=0.3)
+        ax.set_xlabel("after / before, mean position error (per run)")
+        n = len({r["seed"] for r in rows})
+        ax.set_title(f"cell {cell}: {n} seeds")
+        ax.grid(True, axis="x", which="major", alpha=0.3)
         ax.invert_yaxis()
-    axes[0, 0].legend(fontsize=8)
+    axes[0, 0].legend(fontsize=7, loc="lower left")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -289,8 +364,10 @@ def main(argv: list[str] | None = None) -> None:
         if args.fit_speed:
             saved["meta"]["fit_speed"] = fit_speed(saved["meta"]["quick"])
             (args.out / "models.json").write_text(json.dumps(saved, indent=1, default=float))
-        (args.out / "summary.md").write_text(markdown(saved["summary"], saved["meta"]))
-        harm_plot(saved["summary"], saved["meta"]["cells"], args.out / "harm.png")
+        (args.out / "summary.md").write_text(
+            markdown(saved["summary"], saved["meta"], saved["records"])
+        )
+        harm_plot(saved["records"], saved["meta"]["cells"], args.out / "harm.png")
         return
     seeds = seed_list(args.seeds)[:2] if args.quick else seed_list(args.seeds)
     cases = [(c, s) for c in args.cells for s in seeds]
@@ -348,10 +425,10 @@ def main(argv: list[str] | None = None) -> None:
     import pandas as pd
 
     pd.DataFrame(records).to_csv(args.out / "models.csv", index=False)
-    (args.out / "summary.md").write_text(markdown(summary, meta))
-    harm_plot(summary, args.cells, args.out / "harm.png")
+    (args.out / "summary.md").write_text(markdown(summary, meta, records))
+    harm_plot(records, args.cells, args.out / "harm.png")
     partial.unlink()
-    print(markdown(summary, meta))
+    print(markdown(summary, meta, records))
     if meta["failed"]:
         sys.exit(f"{len(meta['failed'])} run(s) failed: see {args.out / 'summary.md'}")
 
