@@ -24,6 +24,7 @@ import pandas as pd
 
 from ppps_bench.report import markdown as md
 from ppps_bench.report.figures import critical_difference_figure, learning_curve_figure
+from ppps_bench.report.floor_section import floor_section
 from ppps_bench.report.runs import RANK_METRIC, RunRecord, Selection, group_by_model
 from ppps_bench.report.statistics import (
     ALPHA,
@@ -57,7 +58,7 @@ from ppps_bench.report.tables import (
 THRESHOLDS_MM = (0.01, 0.005)
 
 #: How each model's settings were chosen, by ``model_config``: shown beside its logged params
-#: in the report. TODO(lead): fill in (empty entries print as "—").
+#: in the report (a missing entry prints as "—").
 SETTINGS_NOTES: dict[str, str] = {
     "none": "nothing to set: the uncompensated mechanism",
     "oracle": "reads the simulated truth: the upper bracket, not a method",
@@ -188,6 +189,7 @@ def cell_section(result: CellResult, selection: Selection, out: Path) -> str:
             'was not logged); "seeds worse than before" counts runs whose mean position error '
             "after exceeds the one before.",
             md.table(header, rows),
+            floor_section(result.cell, result.groups, out),
             statistics_section(result, out),
         ]
     )

@@ -319,3 +319,40 @@ def drift_figure(residual: np.ndarray, axes: Mapping[str, np.ndarray], path: str
     fig.suptitle("Cross-validated residual of the measured poses")
     fig.tight_layout()
     return _save(fig, path)
+
+
+def floor_figure(
+    after: Mapping[str, np.ndarray],
+    before: np.ndarray,
+    floor: float | None,
+    title: str,
+    path: str | Path,
+) -> Path:
+    """Mean position error after compensation per seed (dots) and its median (bar) for each
+    model, the uncompensated one in grey, and the measurement-noise floor as a dashed line.
+
+    ``after[label]`` holds one value per seed (mm); ``floor`` is the median logged
+    ``floor/mean_position_error_mm``, ``None`` or 0 where there is no measurement noise.
+    """
+    rows = {"before compensation": np.asarray(before, dtype=float)} | {
+        k: np.asarray(v, dtype=float) for k, v in after.items()
+    }
+    fig, ax = plt.subplots(figsize=(8, 0.42 * len(rows) + 1.6))
+    rng = np.random.default_rng(0)  # vertical jitter of the dots only
+    for i, values in enumerate(rows.values()):
+        values = values[np.isfinite(values) & (values > 0)]
+        color = "0.5" if i == 0 else f"C{(i - 1) % 10}"
+        ax.scatter(values, i + rng.uniform(-0.15, 0.15, len(values)), s=12, color=color)
+        if len(values):
+            ax.plot([np.median(values)] * 2, [i - 0.3, i + 0.3], color="k", lw=1.6)
+    if floor:
+        ax.axvline(floor, color="k", ls="--", lw=1.2, label=f"noise floor {floor:.3g} mm")
+        ax.legend(fontsize=8, loc="lower right")
+    ax.set_yticks(np.arange(len(rows)), list(rows))
+    ax.invert_yaxis()
+    ax.set_xscale("log")
+    ax.set_xlabel("mean position error on the verification trajectory [mm] (per seed; bar: median)")
+    ax.set_title(title)
+    ax.grid(True, axis="x", which="major", alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -35,6 +35,7 @@ from ppps_bench.report.figures import (
     term_label,
     trajectory_error_figure,
 )
+from ppps_bench.report.floor_section import floor_section
 from ppps_bench.report.runs import (
     METAHEURISTIC_MODELS,
     RANK_METRIC,
@@ -593,6 +594,7 @@ def preset_section(preset: Preset, artifacts: Artifacts, out: Path) -> str:
         prediction_section(preset, artifacts, out),
         trajectory_section(preset, artifacts, out),
         error_bars_section(preset, out),
+        floor_section(preset.name, preset.groups, out),
     ]
     return "\n\n".join(parts)
 

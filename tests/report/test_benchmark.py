@@ -35,7 +35,12 @@ def logged(store, experiment, sweep):
 
 def test_files_and_size(built):
     names = {p.name for p in built.iterdir()}
-    assert names == {"index.md", "tracker_critical_difference.png", "learning_curves.png"}
+    assert names == {
+        "index.md",
+        "tracker_critical_difference.png",
+        "tracker_error_vs_floor.png",
+        "learning_curves.png",
+    }
     for name in names - {"index.md"}:
         assert (built / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert sum(p.stat().st_size for p in built.iterdir()) < 5 * 1024 * 1024
@@ -222,3 +227,19 @@ def test_kind_follows_the_experiment(argv, kind, experiment):
 def test_sweep_and_parent_options_exclude_each_other():
     with pytest.raises(SystemExit):
         cli.parse_args(["--sweep", "a", "--parent-run-id", "b", "--tracking-uri", "x"])
+
+
+def test_floor_section_draws_the_median_floor_or_says_why_not(tmp_path):
+    from ppps_bench.report.floor_section import floor_section
+
+    before = "before/mean_position_error_mm"
+    groups = {
+        "M": [run("m", s, **{KEY: 0.01 * (s + 1), FLOOR: f, before: 0.2}) for s, f in
+              enumerate((0.002, 0.004, 0.009))],
+        "N": [run("n", 0, **{KEY: 0.05, before: 0.2})],
+    }  # fmt: skip
+    text = floor_section("tracker", groups, tmp_path)
+    assert "(0.004 mm)" in text  # the median over seeds of the logged floor
+    assert (tmp_path / "tracker_error_vs_floor.png").read_bytes()[:4] == b"\x89PNG"
+    quiet = {"M": [run("m", 0, cell="paper", **{KEY: 1e-5, FLOOR: 0.0, before: 0.2})]}
+    assert "No floor is drawn" in floor_section("paper", quiet, tmp_path)

@@ -22,6 +22,7 @@ EXPECTED_FIGURES = (
     "tracker_fig12_prediction_deviation.png",
     "tracker_fig13_trajectory_errors.png",
     "tracker_fig14_error_bars.png",
+    "tracker_error_vs_floor.png",
 )
 
 
