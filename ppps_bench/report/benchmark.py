@@ -56,6 +56,9 @@ from ppps_bench.report.tables import (
 
 #: the accuracy targets of the learning-curve table, mm
 THRESHOLDS_MM = (0.01, 0.005)
+#: a mean position error below this is floating-point round-off (1 pm, a million times below
+#: any tracker's noise): two methods both below it are equally exact, whatever a test says
+EXACT_MM = 1e-9
 
 #: How each model's settings were chosen, by ``model_config``: shown beside its logged params
 #: in the report (a missing entry prints as "—").
@@ -336,21 +339,29 @@ def recommendation(result: CellResult, curves: LearningCurves | None) -> str:
         second = methods[1]
         test = result.versus(second)
         second_med = median_iqr(metric_values(result.groups[second], RANK_METRIC))[0]
-        if test is not None and test.significant:
+        t_best = median_iqr(metric_values(runs, "fit_seconds"))[0]
+        t_second = median_iqr(metric_values(result.groups[second], "fit_seconds"))[0]
+        faster, slower = (best, second) if t_best <= t_second else (second, best)
+        speed = (
+            f"{faster} fits faster (median {fmt(min(t_best, t_second), '.3g')} s against "
+            f"{fmt(max(t_best, t_second), '.3g')} s for {slower})"
+        )
+        if med < EXACT_MM and second_med < EXACT_MM:
+            sentences.append(
+                f"It and the runner-up {second} ({fmt(second_med, '.3g')} mm) are both exact to "
+                f"floating-point round-off (medians below {EXACT_MM:g} mm), so any difference "
+                f"between them is of no practical consequence; {speed}."
+            )
+        elif test is not None and test.significant:
             sentences.append(
                 f"It is significantly better than the runner-up {second} ({fmt(second_med, '.3g')}"
                 f" mm; Holm-adjusted Wilcoxon p = {fmt(test.p_holm, '.3g')}, {test.n} seeds)."
             )
         elif test is not None:
-            t_best = median_iqr(metric_values(runs, "fit_seconds"))[0]
-            t_second = median_iqr(metric_values(result.groups[second], "fit_seconds"))[0]
-            faster, slower = (best, second) if t_best <= t_second else (second, best)
             sentences.append(
                 f"The runner-up {second} ({fmt(second_med, '.3g')} mm) shows no significant "
                 f"difference from it (Holm-adjusted Wilcoxon p = {fmt(test.p_holm, '.3g')}, "
-                f"{test.n} seeds), so either will do; {faster} fits faster (median "
-                f"{fmt(min(t_best, t_second), '.3g')} s against {fmt(max(t_best, t_second), '.3g')}"
-                f" s for {slower})."
+                f"{test.n} seeds), so either will do; {speed}."
             )
     harmful = {
         label: len(worse_than_before(group))

@@ -172,6 +172,17 @@ def test_recommendation_says_significant_or_not_from_the_data():
     assert "No positive noise floor" in weak
 
 
+def test_two_methods_exact_to_round_off_are_not_ranked_by_a_test():
+    runs = cell_runs(gap=0.0)
+    for r in runs:
+        if r.model_config in ("best", "second"):
+            r.metrics[KEY] = (3e-13 if r.model_config == "best" else 4e-13) + 1e-15 * r.seed
+    text = benchmark.recommendation(benchmark.analyse("paper", runs), None)
+    assert "use **BEST**" in text and "both exact to floating-point round-off" in text
+    assert "significantly better" not in text
+    assert "SECOND fits faster (median 1 s against 2 s for BEST)" in text
+
+
 def test_recommendation_reports_the_poses_needed():
     result = benchmark.analyse("tracker", cell_runs(gap=0.005))
     grid = (30, 60, 125)
