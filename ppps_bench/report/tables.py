@@ -427,8 +427,16 @@ def thresholds_table(
 
 
 def distinct_values(runs: Sequence[RunRecord], key: str) -> str:
-    """The distinct values of param ``key`` over ``runs`` (``?`` if none logged it)."""
-    return ", ".join(sorted({run.params.get(key, "?") for run in runs}))
+    """The distinct values of param ``key`` over ``runs`` (``?`` if none logged it), numbers
+    in numeric order."""
+
+    def order(value: str) -> tuple[int, float, str]:
+        try:
+            return (0, float(value), value)
+        except ValueError:
+            return (1, 0.0, value)
+
+    return ", ".join(sorted({run.params.get(key, "?") for run in runs}, key=order))
 
 
 def settings_table(groups: Groups, notes: Mapping[str, str]) -> Table:

@@ -254,3 +254,13 @@ def test_floor_section_draws_the_median_floor_or_says_why_not(tmp_path):
     assert (tmp_path / "tracker_error_vs_floor.png").read_bytes()[:4] == b"\x89PNG"
     quiet = {"M": [run("m", 0, cell="paper", **{KEY: 1e-5, FLOOR: 0.0, before: 0.2})]}
     assert "No floor is drawn" in floor_section("paper", quiet, tmp_path)
+
+
+def test_distinct_values_list_numbers_in_numeric_order():
+    from ppps_bench.report.tables import distinct_values
+
+    runs = [run("m", s) for s in range(4)]
+    for r, n in zip(runs, ("1100", "130", "600", "130"), strict=True):
+        r.params["dataset.n"] = n
+    assert distinct_values(runs, "dataset.n") == "130, 600, 1100"
+    assert distinct_values(runs, "missing") == "?"
