@@ -250,8 +250,10 @@ def learning_curve_figure(
     cells = list(panels)
     fig, axes = plt.subplots(1, len(cells), figsize=(6.2 * len(cells), 4.8), squeeze=False)
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    models = list(dict.fromkeys(label for cell in cells for label in panels[cell]))
     for ax, cell in zip(axes[0], cells, strict=True):
-        for m, (label, curve) in enumerate(panels[cell].items()):
+        for label, curve in panels[cell].items():
+            m = models.index(label)  # one colour and style per model across the panels
             color = colors[m % len(colors)]
             n = curve.index.to_numpy(dtype=float)
             ax.plot(

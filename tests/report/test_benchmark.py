@@ -264,3 +264,25 @@ def test_distinct_values_list_numbers_in_numeric_order():
         r.params["dataset.n"] = n
     assert distinct_values(runs, "dataset.n") == "130, 600, 1100"
     assert distinct_values(runs, "missing") == "?"
+
+
+def test_learning_curve_colours_follow_the_model_not_the_panel_order(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    from ppps_bench.report import figures
+
+    curve = pd.DataFrame({"median": [0.02, 0.01], "q1": 0.01, "q3": 0.03}, index=[30, 60])
+    panels = {"tracker": {"GP": curve, "KC": curve}, "compliant": {"KC": curve, "GP": curve}}
+    seen = {}
+
+    def keep(fig, path):
+        for ax in fig.axes:
+            for line in ax.get_lines():
+                if line.get_label() in ("GP", "KC"):
+                    seen.setdefault(line.get_label(), set()).add(line.get_color())
+        plt.close(fig)
+        return path
+
+    monkeypatch.setattr(figures, "_save", keep)
+    figures.learning_curve_figure(panels, {}, (0.01,), tmp_path / "lc.png")
+    assert len(seen["GP"]) == 1 and len(seen["KC"]) == 1 and seen["GP"] != seen["KC"]
