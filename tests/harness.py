@@ -43,11 +43,18 @@ def wait_until(ready: Callable[[], bool], what: str, timeout: float = 120.0) -> 
 
 def kill_when(proc: subprocess.Popen, ready: Callable[[], bool], what: str,
               sig: signal.Signals = signal.SIGKILL) -> None:  # fmt: skip
-    """Send ``sig`` to ``proc`` once ``ready()``, and wait for it to end."""
+    """Send ``sig`` to ``proc`` once ``ready()``, and wait for it to end (failing with the
+    end of its stderr if it does not). The wait allows for SQLite's 20 s busy timeout, which
+    a loaded machine can meet more than once while the run is closed."""
     try:
         wait_until(ready, what)
         proc.send_signal(sig)
-        proc.wait(timeout=60)
+        proc.wait(timeout=120)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate(timeout=30)
+        tail = "\n".join((err or "").splitlines()[-15:])
+        pytest.fail(f"the CLI did not end within 120 s of {sig.name}; its stderr ended:\n{tail}")
     finally:
         if proc.poll() is None:
             proc.kill()
