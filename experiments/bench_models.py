@@ -276,8 +276,8 @@ def markdown(
             "",
             "## Fit speed: paper-scale WOA-RBF / PSO-RBF fit vs its plain arithmetic",
             "",
-            f"Seeds {speed['seeds']}, {speed['repeats']} repeat(s), all in this one process "
-            f"after the pool (load average {speed['loadavg'][0]:.1f} -> "
+            f"Seeds {speed['seeds']}, {speed['repeats']} repeat(s), all in one process "
+            f"(load average {speed['loadavg'][0]:.1f} -> "
             f"{speed['loadavg'][1]:.1f}); medians. `plain`: the same arithmetic written out in "
             "batched torch float64 (`experiments/bench_fit_speed.py`, which also times the old "
             "implementation).",
