@@ -20,11 +20,23 @@ def cli_command(root: Path, *args: str, module: str = "ppps_bench") -> list[str]
     return [sys.executable, "-m", module, *args, f"paths.root_dir={root}"]
 
 
+def _as_from_a_terminal() -> None:
+    """In the child before exec: SIGINT and SIGTERM delivered as a terminal would deliver them.
+
+    A child inherits its parent's ignored signals and signal mask, and Python leaves SIGINT
+    ignored when it starts with it ignored: pytest started in the background of a
+    non-interactive shell (``bash -c '... &'``, some CI runners) has SIGINT ignored, and the
+    test's Ctrl-C would never reach the CLI."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+
+
 def start(root: Path, *args: str, env: dict | None = None) -> subprocess.Popen:
-    """The CLI in the background, in ``root``."""
+    """The CLI in the background, in ``root``, receiving signals as from a terminal."""
     return subprocess.Popen(
         cli_command(root, *args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        cwd=root, env=env,
+        cwd=root, env=env, preexec_fn=_as_from_a_terminal,
     )  # fmt: skip
 
 
@@ -44,17 +56,16 @@ def wait_until(ready: Callable[[], bool], what: str, timeout: float = 120.0) -> 
 def kill_when(proc: subprocess.Popen, ready: Callable[[], bool], what: str,
               sig: signal.Signals = signal.SIGKILL) -> None:  # fmt: skip
     """Send ``sig`` to ``proc`` once ``ready()``, and wait for it to end (failing with the
-    end of its stderr if it does not). The wait allows for SQLite's 20 s busy timeout, which
-    a loaded machine can meet more than once while the run is closed."""
+    end of its stderr if it does not)."""
     try:
         wait_until(ready, what)
         proc.send_signal(sig)
-        proc.wait(timeout=120)
+        proc.wait(timeout=90)
     except subprocess.TimeoutExpired:
         proc.kill()
         _, err = proc.communicate(timeout=30)
         tail = "\n".join((err or "").splitlines()[-15:])
-        pytest.fail(f"the CLI did not end within 120 s of {sig.name}; its stderr ended:\n{tail}")
+        pytest.fail(f"the CLI did not end within 90 s of {sig.name}; its stderr ended:\n{tail}")
     finally:
         if proc.poll() is None:
             proc.kill()
