@@ -87,10 +87,19 @@ def cli(root: Path, *args: str) -> list[str]:
     return [sys.executable, "-m", "ppps_bench", *args, f"paths.root_dir={root}"]
 
 
+def _as_from_a_terminal() -> None:
+    """SIGINT/SIGTERM as a terminal delivers them: a drill started in the background of a
+    shell has them ignored, and a child inherits that (then Ctrl-C tests nothing)."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+
+
 def start(root: Path, *args: str) -> subprocess.Popen:
     return subprocess.Popen(
-        cli(root, *args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=root
-    )
+        cli(root, *args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=root,
+        preexec_fn=_as_from_a_terminal,
+    )  # fmt: skip
 
 
 def study_counts(url: str, name: str) -> tuple[Counter, int]:
@@ -148,7 +157,8 @@ def interrupt_and_resume(sig: signal.Signals) -> Outcome:
             out.note = "never reached a running trial"
             return out
         first.send_signal(sig)
-        first.wait(timeout=60)
+        first.wait(timeout=90)
+        interrupted = first.returncode != 0  # it stopped early, not after its whole budget
         again = subprocess.run(cli(root, *args), capture_output=True, text=True, cwd=root)
         out.seconds = time.perf_counter() - t0
         states, dups = study_counts(url, "smoke")
@@ -157,9 +167,11 @@ def interrupt_and_resume(sig: signal.Signals) -> Outcome:
         )  # fmt: skip
         out.mlflow = mlflow_states(root)
         out.ok = (
-            again.returncode == 0 and out.complete == 8 and out.running == 0 and dups == 0
-            and "RUNNING" not in out.mlflow
+            interrupted and again.returncode == 0 and out.complete == 8 and out.running == 0
+            and dups == 0 and "RUNNING" not in out.mlflow
         )  # fmt: skip
+        if not interrupted:
+            out.note = f"the first worker did not stop on {sig.name} (exit {first.returncode})"
     return out
 
 
