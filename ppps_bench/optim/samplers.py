@@ -149,11 +149,33 @@ Key = tuple[tuple[str, Any], ...]
 
 
 @dataclass
-class _Scan:
-    """Incremental intersection of the completed trials' distributions of one study."""
+class _Cursor:
+    """Where an incremental pass over one study's trials stands."""
 
     seen: int = 0  # trials[:seen] were looked at
     open: list[int] = field(default_factory=list)  # those of them unfinished then
+
+    @classmethod
+    def of(cls, cache: dict[Any, Any], key: Any, trials: list[FrozenTrial]) -> Any:
+        """The cached cursor of ``key`` (a new one if none, or if the study shrank)."""
+        cursor = cache.get(key)
+        if cursor is None or cursor.seen > len(trials):
+            cursor = cache[key] = cls()
+        return cursor
+
+    def finished_since(self, trials: list[FrozenTrial]) -> list[tuple[int, FrozenTrial]]:
+        """The trials (number, trial) that finished since the last pass; moves the cursor."""
+        still_open, done = [], []
+        for n in [*self.open, *range(self.seen, len(trials))]:
+            (done if trials[n].state.is_finished() else still_open).append(n)
+        self.open, self.seen = still_open, len(trials)
+        return [(n, trials[n]) for n in done]
+
+
+@dataclass
+class _Scan(_Cursor):
+    """Incremental intersection of the completed trials' distributions of one study."""
+
     intersection: dict[str, BaseDistribution] | None = None
     latest_number: int = -1
     latest: dict[str, BaseDistribution] | None = None  # of the latest completed trial
@@ -169,11 +191,9 @@ class _ClaimIndex:
 
 
 @dataclass
-class _DoneIndex:
+class _DoneIndex(_Cursor):
     """Lowest-numbered COMPLETE trial of every parameter vector (incremental)."""
 
-    seen: int = 0  # trials[:seen] were looked at
-    open: list[int] = field(default_factory=list)  # those of them unfinished then
     first: dict[Key, int] = field(default_factory=dict)
 
 
@@ -480,16 +500,9 @@ class PopulationSampler(BaseSampler):
 
     def _scan(self, study: optuna.Study) -> _Scan:
         trials = study._get_trials(deepcopy=False, use_cache=False)
-        key = (id(study._storage), study._study_id)
-        scan = self._scans.get(key)
-        if scan is None or scan.seen > len(trials):
-            scan = self._scans[key] = _Scan()
-        still_open = []
-        for n in [*scan.open, *range(scan.seen, len(trials))]:
-            t = trials[n]
-            if not t.state.is_finished():
-                still_open.append(n)
-            elif t.state == TrialState.COMPLETE:
+        scan = _Scan.of(self._scans, (id(study._storage), study._study_id), trials)
+        for n, t in scan.finished_since(trials):
+            if t.state == TrialState.COMPLETE:
                 d = t.distributions
                 if scan.intersection is None:
                     scan.intersection = dict(d)
@@ -499,7 +512,6 @@ class PopulationSampler(BaseSampler):
                     }
                 if n > scan.latest_number:
                     scan.latest_number, scan.latest = n, dict(d)
-        scan.open, scan.seen = still_open, len(trials)
         return scan
 
     def _nothing_completed(self, study: optuna.Study) -> bool:
@@ -765,22 +777,14 @@ class PopulationSampler(BaseSampler):
     ) -> tuple[dict[Key, int], dict[Key, list[int]]]:
         """Parameter vectors evaluated (-> lowest COMPLETE trial number) and being evaluated
         (-> running trials, by number; ``exclude``: a trial number)."""
-        key = (id(study._storage), study._study_id)
-        index = self._done_index.get(key)
-        if index is None or index.seen > len(trials):
-            index = self._done_index[key] = _DoneIndex()
-        still_open = []
-        for n in [*index.open, *range(index.seen, len(trials))]:
-            t = trials[n]
-            if not t.state.is_finished():
-                still_open.append(n)
-            elif t.state == TrialState.COMPLETE and not t.system_attrs.get(CANCELLED_ATTR):
+        index = _DoneIndex.of(self._done_index, (id(study._storage), study._study_id), trials)
+        for n, t in index.finished_since(trials):
+            if t.state == TrialState.COMPLETE and not t.system_attrs.get(CANCELLED_ATTR):
                 params = _trial_key(t)
                 if n < index.first.get(params, n + 1):
                     index.first[params] = n
-        index.open, index.seen = still_open, len(trials)
         running: dict[Key, list[int]] = {}
-        for n in still_open:
+        for n in index.open:
             params = self._proposal_key(trials[n], record, space)
             if n != exclude and params is not None:
                 running.setdefault(params, []).append(n)
