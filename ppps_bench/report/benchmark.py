@@ -25,7 +25,7 @@ import pandas as pd
 from ppps_bench.report import markdown as md
 from ppps_bench.report.figures import critical_difference_figure, learning_curve_figure
 from ppps_bench.report.floor_section import floor_section
-from ppps_bench.report.runs import RANK_METRIC, RunRecord, Selection, group_by_model
+from ppps_bench.report.runs import BEFORE_METRIC, RANK_METRIC, RunRecord, Selection, group_by_model
 from ppps_bench.report.statistics import (
     ALPHA,
     Friedman,
@@ -328,7 +328,7 @@ def recommendation(result: CellResult, curves: LearningCurves | None) -> str:
         return f"- {cell}: no compensation method ran on this cell."
     runs = result.groups[best]
     med, q1, q3 = median_iqr(metric_values(runs, RANK_METRIC))
-    before = median_iqr(metric_values(runs, "before/mean_position_error_mm"))[0]
+    before = median_iqr(metric_values(runs, BEFORE_METRIC))[0]
     sentences = [
         f"{cell}: use **{best}**, the lowest median mean position error after compensation "
         f"({fmt(med, '.3g')} mm [{fmt(q1, '.3g')}, {fmt(q3, '.3g')}] over {len(runs)} seeds, "

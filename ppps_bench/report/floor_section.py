@@ -9,11 +9,9 @@ import numpy as np
 
 from ppps_bench.report import markdown as md
 from ppps_bench.report.figures import floor_figure
-from ppps_bench.report.runs import RANK_METRIC, RunRecord
+from ppps_bench.report.runs import BEFORE_METRIC, RANK_METRIC, RunRecord
 from ppps_bench.report.statistics import metric_values
 from ppps_bench.report.tables import FLOOR_METRIC
-
-BEFORE_METRIC = "before/mean_position_error_mm"
 
 
 def floor_section(cell: str, groups: Mapping[str, Sequence[RunRecord]], out: Path) -> str:

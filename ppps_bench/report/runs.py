@@ -33,6 +33,8 @@ METAHEURISTIC_MODELS = ("PSORBF", "WOARBF")
 BRACKET_MODELS = ("NoCompensation", "Oracle")
 #: the metric that ranks models (DESIGN.md §6)
 RANK_METRIC = "after/mean_position_error_mm"
+#: the same error before compensation (depends on the seed only)
+BEFORE_METRIC = "before/mean_position_error_mm"
 
 
 class ReportError(RuntimeError):

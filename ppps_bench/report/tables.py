@@ -16,7 +16,7 @@ import numpy as np
 from ppps_bench import paper
 from ppps_bench.axes import DRIVES, POSE_AXES, POSE_UNITS
 from ppps_bench.kinematics.mechanism import Mechanism
-from ppps_bench.report.runs import PAPER_RANKING, RANK_METRIC, RunRecord, find_group
+from ppps_bench.report.runs import BEFORE_METRIC, PAPER_RANKING, RANK_METRIC, RunRecord, find_group
 from ppps_bench.report.statistics import (
     ALPHA,
     Friedman,
@@ -70,10 +70,7 @@ def floor_ratios(runs: Sequence[RunRecord]) -> np.ndarray:
 def worse_than_before(runs: Sequence[RunRecord]) -> list[RunRecord]:
     """The runs whose mean position error after compensation exceeds the one before."""
     return [
-        r
-        for r in runs
-        if r.metrics.get(RANK_METRIC, np.nan)
-        > r.metrics.get("before/mean_position_error_mm", np.inf)
+        r for r in runs if r.metrics.get(RANK_METRIC, np.nan) > r.metrics.get(BEFORE_METRIC, np.inf)
     ]
 
 
