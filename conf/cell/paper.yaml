@@ -6,6 +6,7 @@ name: paper
 errors:
   _target_: ppps_bench.simulation.ErrorDistribution
   scale: 0.5764                       # in [0, 1000]; scale x any block scale <= 1000 mm
+  multiplier: 1.0                     # a stress factor on scale (+experiment=stress), in [0, 1000]
   blocks:
     dM: {kind: normal, scale: 0.1}     # base point position, mm
     Px: {kind: normal, scale: 0.05}    # joint length / zero errors, mm

@@ -18,3 +18,4 @@ tracker:
   nests_mm: ${default:}        # [] = perfectly registered; else K >= 3 non-collinear base points, mm
   gross_fraction: ${default:}  # share of shots in [0, 1]
   gross_mm: ${default:}        # size of a gross shot's displaced target, mm, in [0, 1e4]
+  noise_multiplier: ${default:} # a stress factor on every sigma (+experiment=stress), in [0, 100]

@@ -50,6 +50,11 @@ def comparable_params(cfg: DictConfig) -> dict[str, str]:
     picked: dict[str, Any] = {k: tree[k] for k in PARAM_KEYS if k in tree}
     picked["cell"] = tree["cell"]["name"]
     picked["cell.errors.scale"] = tree["cell"]["errors"]["scale"]
+    picked["cell.errors.multiplier"] = tree["cell"]["errors"].get("multiplier", 1.0)
+    if tree["cell"].get("tracker"):
+        picked["cell.tracker.noise_multiplier"] = tree["cell"]["tracker"].get(
+            "noise_multiplier", 1.0
+        )
     flat = flatten(picked)
     return {k: v for k, v in flat.items() if not any(part in EXCLUDED for part in k.split("."))}
 

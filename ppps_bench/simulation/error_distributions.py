@@ -69,11 +69,17 @@ def _as_block(value: Any, owner: str, where: str) -> BlockDistribution:
 
 @dataclass(frozen=True)
 class ErrorDistribution:
-    """Per-block distributions, per-chain overrides ``{chain (1-4): {block: ...}}``, a scale."""
+    """Per-block distributions, per-chain overrides ``{chain (1-4): {block: ...}}``, a scale.
+
+    Every drawn error is ``block draw x scale x multiplier``: ``scale`` is the preset's (its
+    calibrated value is written once, in the preset), ``multiplier`` the stress sweep's factor
+    on it (``+experiment=stress``: x0.3, x1, x5).
+    """
 
     blocks: Mapping[str, Any] = field(default_factory=dict)
     chains: Mapping[Any, Mapping[str, Any]] = field(default_factory=dict)
     scale: float = 1.0
+    multiplier: float = 1.0
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
@@ -93,25 +99,31 @@ class ErrorDistribution:
                     raise ParameterError(owner, f"chains.{c}", f"blocks among {list(BLOCKS)}", name)
                 chains[c][name] = _as_block(value, owner, f"chains.{c}.{name}")
         bound = Interval(Real, 0, MAX_ERROR_SCALE, closed="both")
-        check_params(owner, {"scale": [bound]}, {"scale": self.scale})
+        check_params(
+            owner,
+            {"scale": [bound], "multiplier": [bound]},
+            {"scale": self.scale, "multiplier": self.multiplier},
+        )
         largest = max(
             [abs(b.scale) for b in blocks.values()]
             + [abs(b.scale) for c in chains.values() for b in c.values()],
             default=0.0,
         )
-        if largest * self.scale > MAX_ERROR_SCALE:
+        if largest * self.scale * self.multiplier > MAX_ERROR_SCALE:
             raise ParameterError(
                 owner,
                 "scale",
                 "",
                 self.scale,
-                f"must keep scale x the largest block scale ({self.scale:g} x {largest:g}) "
+                f"must keep scale x multiplier x the largest block scale ({self.scale:g} x "
+                f"{self.multiplier:g} x {largest:g}) "
                 f"<= {MAX_ERROR_SCALE:g} mm, the largest structural error a cell can reach "
                 "its poses with",
             )
         object.__setattr__(self, "blocks", blocks)
         object.__setattr__(self, "chains", chains)
         object.__setattr__(self, "scale", float(self.scale))
+        object.__setattr__(self, "multiplier", float(self.multiplier))
 
     def sample(self, rng: np.random.Generator) -> StructuralErrors:
         """Draw one error vector; block order and draw order are fixed (reproducible)."""
@@ -122,5 +134,5 @@ class ErrorDistribution:
             for c in sorted(self.chains):
                 if name in self.chains[c]:
                     arr[c - 1] = self.chains[c][name].sample(rng, shape[1:])
-            values[name] = arr * self.scale
+            values[name] = arr * self.scale * self.multiplier
         return StructuralErrors(**values)

@@ -54,6 +54,8 @@ DEG = np.pi / 180.0
 MAX_MPE_UM = 1e5
 #: the largest gross-error size, mm: a displaced target beyond 10 m is no longer on the block
 MAX_GROSS_MM = 1e4
+#: the largest noise multiplier: 100 x the class spec is no longer a laser tracker
+MAX_NOISE_MULTIPLIER = 100.0
 #: the names of :attr:`LaserTracker.frame_error`'s six components
 FRAME_ERROR_NAMES = tuple(f"frame_{a}_{u}" for a, u in zip(POSE_AXES, POSE_UNITS, strict=True))
 
@@ -74,7 +76,8 @@ class LaserTracker:
     tracker is perfectly registered. ``gross_fraction`` in [0, 1] and ``gross_mm``: the share
     of gross shots and their size (module doc). ``frame_error`` (6,) [mm, deg], drawn by
     :meth:`realize`: the pose of the true base frame in the tracker's believed base frame
-    (true base coordinates -> reported coordinates); ``None``: none.
+    (true base coordinates -> reported coordinates); ``None``: none. ``noise_multiplier``
+    scales every sigma (the stress sweep's x2: a tracker or setup twice as noisy as its spec).
     """
 
     mpe_um: float = 15.0
@@ -85,12 +88,14 @@ class LaserTracker:
     gross_fraction: float = 0.0
     gross_mm: float = 0.0
     frame_error: Sequence[float] | None = None
+    noise_multiplier: float = 1.0
 
     _parameter_constraints: ClassVar[dict] = {
         "mpe_um": [Interval(Real, 0, MAX_MPE_UM, closed="both")],
         "mpe_um_per_m": [Interval(Real, 0, MAX_MPE_UM, closed="both")],
         "gross_fraction": [Interval(Real, 0, 1, closed="both")],
         "gross_mm": [Interval(Real, 0, MAX_GROSS_MM, closed="both")],
+        "noise_multiplier": [Interval(Real, 0, MAX_NOISE_MULTIPLIER, closed="both")],
     }
 
     def __post_init__(self) -> None:
@@ -144,15 +149,17 @@ class LaserTracker:
     @property
     def noise_free(self) -> bool:
         """Both MPE terms are 0: the tracker measures exactly."""
-        return self.mpe_um == 0 and self.mpe_um_per_m == 0
+        return self.noise_multiplier == 0 or (self.mpe_um == 0 and self.mpe_um_per_m == 0)
 
     @property
     def targets(self) -> np.ndarray:
         return np.asarray(self.targets_mm)
 
     def sigma_mm(self, distance_mm: np.ndarray) -> np.ndarray:
-        """Per-coordinate standard deviation (mm) of a point at ``distance_mm``."""
-        return (self.mpe_um + self.mpe_um_per_m * np.asarray(distance_mm) / 1000.0) / 2000.0
+        """Per-coordinate standard deviation (mm) of a point at ``distance_mm``:
+        ``noise_multiplier x MPE(d) / 2``."""
+        mpe_um = self.mpe_um + self.mpe_um_per_m * np.asarray(distance_mm) / 1000.0
+        return self.noise_multiplier * mpe_um / 2000.0
 
     def target_points(self, poses: np.ndarray) -> np.ndarray:
         """World positions (N, K, 3) of the targets for poses (N, 6) [mm, deg]."""

@@ -163,6 +163,27 @@ def test_floor_scales_linearly_with_the_tracker_mpe(box, traj):
     assert partial.mean_position_error_mm < 1.9 * base.mean_position_error_mm
 
 
+def test_noise_multiplier_is_both_mpe_terms_times_it(box, traj):
+    """``noise_multiplier=2`` is the tracker with both MPE terms doubled (the stress sweep's
+    x2), and 1 changes nothing."""
+    X = some_poses(box, 120, 9)
+    doubled = noise_floor(
+        tracker_cell(LaserTracker(mpe_um=30.0, mpe_um_per_m=12.0)),
+        X,
+        traj,
+        np.random.default_rng(3),
+    )
+    multiplied = noise_floor(
+        tracker_cell(LaserTracker(noise_multiplier=2.0)), X, traj, np.random.default_rng(3)
+    )
+    assert multiplied.mean_position_error_mm == pytest.approx(doubled.mean_position_error_mm, 1e-12)
+    d = np.linspace(1000.0, 9000.0, 5)
+    np.testing.assert_array_equal(
+        LaserTracker(noise_multiplier=1.0).sigma_mm(d), LaserTracker().sigma_mm(d)
+    )
+    assert LaserTracker(noise_multiplier=0.0).noise_free
+
+
 def test_more_training_poses_lower_the_floor_as_inverse_sqrt_n(box, traj):
     cell = tracker_cell()
     few = noise_floor(cell, some_poses(box, 100, 11), traj, np.random.default_rng(0))

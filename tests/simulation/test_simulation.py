@@ -8,6 +8,7 @@ import pytest
 from scipy import stats
 
 from ppps_bench.axes import DRIVES, POSE_AXES
+from ppps_bench.checks import ParameterError
 from ppps_bench.kinematics.mechanism import Mechanism
 from ppps_bench.kinematics.trajectories import paper_eq20, paper_eq20_feasible
 from ppps_bench.metrics import (
@@ -238,6 +239,23 @@ def test_compliance_is_pose_dependent_and_not_geometric(traj):
     f = support_shares(corners, np.array([[0.5, 0.6]]))
     signs = corners[0] / [2.0, 3.0]
     np.testing.assert_allclose(f[0], (1 + signs[:, 0] * 0.5 / 2 + signs[:, 1] * 0.6 / 3) / 4)
+
+
+def test_error_multiplier_scales_every_draw_and_one_changes_nothing():
+    """``multiplier`` multiplies each drawn error (the stress sweep's x0.3, x5) on the same
+    draws; its bound counts in the largest-error check."""
+    base = ErrorDistribution(blocks={"dM": {"kind": "normal", "scale": 0.1}}, scale=0.5)
+    same = ErrorDistribution(
+        blocks={"dM": {"kind": "normal", "scale": 0.1}}, scale=0.5, multiplier=1
+    )
+    five = ErrorDistribution(
+        blocks={"dM": {"kind": "normal", "scale": 0.1}}, scale=0.5, multiplier=5
+    )
+    a, b, c = (d.sample(np.random.default_rng(4)) for d in (base, same, five))
+    np.testing.assert_array_equal(a.dM, b.dM)
+    np.testing.assert_allclose(c.dM, 5 * a.dM, rtol=1e-15)
+    with pytest.raises(ParameterError, match="multiplier"):
+        ErrorDistribution(blocks={"dM": {"kind": "normal", "scale": 100.0}}, scale=5, multiplier=5)
 
 
 def test_paper_preset_scale_is_documented_and_seed_independent():
