@@ -1,8 +1,8 @@
 # @package _global_
 # Claims with their range: the tracker cell under every combination of four stresses, each
-# model as the paper commands it and behind the guard, seeds 0-2 (24 conditions x 3 seeds = 72
-# worlds per model variant), one MLflow parent run; then python -m ppps_bench.report --kind
-# stress, which gives each model's ratio to the noise floor (median and range over the
+# model as the paper commands it and behind the guard, seeds 0-1 (24 conditions x 2 seeds = 48
+# worlds per model variant: ranges, not tests; 672 jobs), one MLflow parent run; then
+# python -m ppps_bench.report --kind stress, which gives each model's ratio to the noise floor (median and range over the
 # conditions) and its runs worse than uncompensated, guard off and on.
 #   python -m ppps_bench +experiment=stress [hydra/launcher=local_parallel]
 # The stresses are engineering assumptions around the presets, not measurements: structural
@@ -27,4 +27,4 @@ hydra:
       dataset.n_train: 125,500
       model: woa_rbf,rbf,mlp,gp,linear,kinematic_calibration,hybrid
       guard: "'off',clip"
-      seed: range(0,3)
+      seed: range(0,2)

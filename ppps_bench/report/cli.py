@@ -1,8 +1,9 @@
 """``python -m ppps_bench.report``: build a report from the runs of one sweep per cell preset.
 
-Kinds: ``paper`` (:mod:`.paper_reproduction`, MLflow experiment ``paper_comparison`` by default)
-and ``benchmark`` (:mod:`.benchmark`, experiments ``benchmark`` and ``learning_curve``); the
-kind follows from ``--experiment benchmark`` unless ``--kind`` is given. The runs are the
+Kinds: ``paper`` (:mod:`.paper_reproduction`, MLflow experiment ``paper_comparison`` by default),
+``benchmark`` (:mod:`.benchmark`, experiments ``benchmark`` and ``learning_curve``) and
+``stress`` (:mod:`.stress`, experiment ``stress``); the kind follows from ``--experiment
+benchmark`` or ``stress`` unless ``--kind`` is given. The runs are the
 FINISHED children of the sweeps named by ``--sweep`` or ``--parent-run-id``; without them each
 cell preset must have exactly one sweep, else the command lists the candidates and exits 1
 (it never mixes sweeps silently). A missing store, experiment or preset is an error that names
@@ -50,7 +51,7 @@ from ppps_bench.report.runs import (
 #: the default parent folder of a report, relative to the working directory
 DEFAULT_OUT = "outputs/reports"
 #: the MLflow experiment each kind reads by default
-DEFAULT_EXPERIMENT = {"paper": "paper_comparison", "benchmark": "benchmark"}
+DEFAULT_EXPERIMENT = {"paper": "paper_comparison", "benchmark": "benchmark", "stress": "stress"}
 DEFAULT_LEARNING_CURVE = "learning_curve"
 #: files of a report that every build writes anew (with its PNGs, SVGs and ``*runs.csv``
 #: tables): never carried over
@@ -83,9 +84,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument(
         "--kind",
-        choices=("paper", "benchmark"),
+        choices=tuple(DEFAULT_EXPERIMENT),
         default=None,
-        help="report kind (default: benchmark for --experiment benchmark, else paper)",
+        help="report kind (default: benchmark or stress for --experiment benchmark or stress, "
+        "else paper)",
     )
     parser.add_argument(
         "--tracking-uri",
@@ -177,7 +179,8 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         if not (value > 0 and value < float("inf")):
             parser.error(f"--{option.replace('_', '-')}: must be a positive number, got {value}")
     if args.kind is None:
-        args.kind = "benchmark" if args.experiment == DEFAULT_EXPERIMENT["benchmark"] else "paper"
+        kinds = {experiment: kind for kind, experiment in DEFAULT_EXPERIMENT.items()}
+        args.kind = kinds.get(args.experiment, "paper") if args.experiment else "paper"
     if args.experiment is None:
         args.experiment = DEFAULT_EXPERIMENT[args.kind]
     if args.tracking_uri is None:
@@ -371,6 +374,12 @@ def build(args: argparse.Namespace) -> Path:
     """Select the runs, write ``<out>/<name>/index.md`` and its figures; the index path."""
     client = open_store(args.tracking_uri)
     children, parents = load_experiment(client, args.experiment, args.tracking_uri)
+    if args.kind == "stress":
+        from ppps_bench.report.stress import stress_unit
+
+        unit = {"unit": stress_unit}
+    else:
+        unit = {}
     selection = select_runs(
         children,
         parents,
@@ -378,6 +387,7 @@ def build(args: argparse.Namespace) -> Path:
         cells=args.cells,
         sweeps=args.sweep,
         parent_ids=args.parent_run_id,
+        **unit,
     )
     if args.kind == "benchmark" and selection is not None and args.references_named:
         check_references(args.references, selection.runs)
@@ -397,6 +407,10 @@ def build(args: argparse.Namespace) -> Path:
             sections = benchmark.build_report(
                 client, selection, learning_curve, missing, work, uri, command, options
             )
+        elif args.kind == "stress":
+            from ppps_bench.report import stress
+
+            sections = stress.build_report(client, selection, work, uri, command)
         else:
             from ppps_bench.report import paper_reproduction
 

@@ -385,3 +385,22 @@ def floor_figure(
     ax.grid(True, axis="x", which="major", alpha=0.3)
     fig.tight_layout()
     return _save(fig, path, svg=True)
+
+
+def ratio_grid_figure(
+    grid: np.ndarray, rows: Sequence[str], columns: Sequence[str], title: str, path: str | Path
+) -> Path:
+    """A heat map of ``log10(grid)`` (rows x columns, e.g. conditions x models of the ratio to
+    the noise floor), each cell labelled with its value; 1 (log 0) is the colour scale's floor."""
+    grid = np.asarray(grid, dtype=float)
+    fig, ax = plt.subplots(figsize=(1.2 * len(columns) + 3.5, 0.3 * len(rows) + 1.8))
+    image = ax.imshow(np.log10(np.where(grid > 0, grid, np.nan)), cmap="viridis", aspect="auto")
+    for (i, j), value in np.ndenumerate(grid):
+        if np.isfinite(value):
+            ax.text(j, i, f"{value:.2g}", ha="center", va="center", fontsize=7, color="w")
+    ax.set_xticks(np.arange(len(columns)), list(columns), rotation=30, ha="right")
+    ax.set_yticks(np.arange(len(rows)), list(rows), fontsize=7)
+    fig.colorbar(image, ax=ax, label="log10(value)")
+    ax.set_title(title.replace("`", ""))
+    fig.tight_layout()
+    return _save(fig, path, svg=True)
