@@ -167,9 +167,7 @@ def factor_table(unguarded: Sequence[Variant]) -> md_table:
     levels = [
         (i, f, level)
         for i, f in enumerate(FACTORS)
-        for level in sorted(
-            {c[i] for v in unguarded for c in v.by_condition}, key=_order
-        )
+        for level in sorted({c[i] for v in unguarded for c in v.by_condition}, key=_order)
     ]
     header = ["model", *(f"{f.name} {level}".replace("× ", "×") for _, f, level in levels)]
     rows = []
@@ -183,7 +181,9 @@ def factor_table(unguarded: Sequence[Variant]) -> md_table:
     return header, rows
 
 
-def condition_table(unguarded: Sequence[Variant], conditions: Sequence[tuple[str, ...]]) -> md_table:
+def condition_table(
+    unguarded: Sequence[Variant], conditions: Sequence[tuple[str, ...]]
+) -> md_table:
     """Every condition (rows) × model (columns): the ratio of means over seeds, with the seeds
     worse than uncompensated in brackets where there are any."""
     ordered = sorted(unguarded, key=lambda v: _ratio_range(v)[0])
