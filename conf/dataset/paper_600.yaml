@@ -12,3 +12,4 @@ region: ${default:}    # box | reachable (only the poses inside the drive travel
 design: ${default:}     # uniform | d_optimal | a_optimal | e_optimal | i_optimal | o5 (region: reachable)
 candidates: ${default:} # reachable candidate poses a design chooses from
 shots: ${default:}      # each training pose measured this many times; n_train counts shots
+design_seed: ${default:} # the design's own fixed seed: one plan for every experiment seed

@@ -7,7 +7,10 @@ simulated truth, never a measurement, never the configured verification trajecto
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -22,6 +25,7 @@ from ppps_bench.simulation.tracker import LaserTracker
 __all__ = [
     "REGION_POSES",
     "candidate_poses",
+    "design_key",
     "design_poses",
     "design_rng",
     "noise_model",
@@ -47,13 +51,80 @@ def design_poses(
     n_candidates: int,
     seed: int,
     region: np.ndarray | None = None,
+    cache_dir: Path | None = None,
 ) -> np.ndarray:
     """The ``n`` training poses (n, 6) [mm, deg] of design ``criterion``, in driving order:
     ``n_candidates`` reachable poses of ``box`` (stream ``design_candidates``), the design
     over them (:func:`~ppps_bench.design.exchange.select`, stream ``design``; ``region``
     (M, 6) for ``i_optimal``, by default :data:`REGION_POSES` reachable poses of ``box``) and
     :func:`~ppps_bench.design.order.safe_order`. Reads only the nominal ``mechanism`` and the
-    tracker's noise model (its registration frame error is ignored)."""
+    tracker's noise model (its registration frame error is ignored). With ``cache_dir`` (and
+    the default region) the poses are kept in ``<cache_dir>/<key>.npy``, ``key`` the SHA-256
+    of every input (:func:`design_key`), and read back from there."""
+    path = None
+    if cache_dir is not None and region is None:
+        key = design_key(mechanism, tracker, box, n, criterion, n_candidates, seed)
+        path = Path(cache_dir) / f"{key}.npy"
+        try:
+            poses = np.load(path, allow_pickle=False)
+            if poses.shape == (int(n), 6) and np.all(np.isfinite(poses)):
+                return poses
+        except (OSError, ValueError):
+            pass  # absent or unreadable: computed again
+    poses = _design(mechanism, tracker, box, n, criterion, n_candidates, seed, region)
+    if path is not None:
+        from ppps_bench.simulation.datasets import _atomic_write
+
+        def write(tmp: Path) -> None:
+            with tmp.open("wb") as fh:
+                np.save(fh, poses, allow_pickle=False)
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        _atomic_write(path, write)
+    return poses
+
+
+#: the version of the design code in :func:`design_key`: raise it when a change moves poses
+DESIGN_VERSION = 1
+
+
+def design_key(
+    mechanism: Mechanism,
+    tracker: LaserTracker | None,
+    box: PoseBox,
+    n: int,
+    criterion: str,
+    n_candidates: int,
+    seed: int,
+) -> str:
+    """SHA-256 of everything a design's poses follow from (the nominal geometry, limits and
+    actuation, the tracker's noise model, the box, n, the criterion, the candidates, the seed)."""
+    g, lim = mechanism.geometry, mechanism.limits
+    ident = {
+        "version": DESIGN_VERSION,
+        "geometry": [g.L, g.W, g.l, g.w, g.H],
+        "limits": [lim.travel_x, lim.travel_y, lim.travel_z, lim.ball_hinge_deg],
+        "actuation": list(mechanism.actuation.joints),
+        "tracker": repr(noise_model(tracker)),
+        "box": [np.asarray(box.low).tolist(), np.asarray(box.high).tolist()],
+        "n": int(n),
+        "criterion": criterion,
+        "candidates": int(n_candidates),
+        "seed": int(seed),
+    }
+    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
+
+
+def _design(
+    mechanism: Mechanism,
+    tracker: LaserTracker | None,
+    box: PoseBox,
+    n: int,
+    criterion: str,
+    n_candidates: int,
+    seed: int,
+    region: np.ndarray | None,
+) -> np.ndarray:
     cands = candidate_poses(mechanism, box, n_candidates, seed)
     info = candidate_information(mechanism, noise_model(tracker), cands)
     C = None

@@ -73,7 +73,9 @@ class DatasetSpec:
     training poses among ``candidates`` reachable ones by an optimal-design criterion
     (:mod:`ppps_bench.design`: the nominal model and the tracker's noise model only), and
     ``shots`` measures each training pose that many times (``n_train`` counts shots); the test
-    poses stay uniform.
+    poses stay uniform. A design is computed with its own fixed ``design_seed`` (candidates,
+    region, tie-breaking), never the experiment seed: one plan is one set of poses, measured on
+    the cell of every seed; :func:`build_dataset` keeps it in ``<cache_dir>/designs``.
     """
 
     n: int = paper.PAPER_DATASET["n_poses"]
@@ -87,6 +89,7 @@ class DatasetSpec:
     design: str = "uniform"
     candidates: int = 3000
     shots: int = 1
+    design_seed: int = 0
 
     _parameter_constraints: ClassVar[dict] = {
         "n": [Interval(Integral, 2, None, closed="left")],
@@ -99,6 +102,7 @@ class DatasetSpec:
         "design": [one_of(*DESIGNS)],
         "candidates": [Interval(Integral, 2, None, closed="left")],
         "shots": [POSITIVE_INT],
+        "design_seed": [Interval(Integral, 0, 2**63 - 1, closed="both")],
     }
 
     def __post_init__(self) -> None:
@@ -213,8 +217,16 @@ class Dataset:
 
 
 _ABSENT = object()
+#: the sub-folder of a dataset cache holding the designs' chosen poses
+DESIGNS_DIR = "designs"
 #: spec fields left out of a dataset's key at these values (added after the first datasets)
-_KEY_DEFAULTS = {"region": "box", "design": "uniform", "candidates": 3000, "shots": 1}
+_KEY_DEFAULTS = {
+    "region": "box",
+    "design": "uniform",
+    "candidates": 3000,
+    "shots": 1,
+    "design_seed": 0,
+}
 
 
 def dataset_key(cell: Cell, spec: DatasetSpec, seed: int, box: PoseBox) -> str:
@@ -231,10 +243,14 @@ def dataset_key(cell: Cell, spec: DatasetSpec, seed: int, box: PoseBox) -> str:
         "box": [list(box.low), list(box.high)],
         "seed": int(seed),
     }
+    if spec.design != "uniform":  # designs drawn from their own design_seed since issue 23
+        ident["design_seed"] = int(spec.design_seed)
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
 
 
-def simulate(cell: Cell, spec: DatasetSpec, seed: int, box: PoseBox) -> Dataset:
+def simulate(
+    cell: Cell, spec: DatasetSpec, seed: int, box: PoseBox, cache_dir: str | Path | None = None
+) -> Dataset:
     """Sample poses, command them, let the real cell move, measure, compute Δd.
 
     With a campaign the rows are measured in their sampled order under the campaign's context
@@ -251,7 +267,14 @@ def simulate(cell: Cell, spec: DatasetSpec, seed: int, box: PoseBox) -> Dataset:
             from ppps_bench.design.poses import design_poses
 
             train = design_poses(
-                cell.nominal, cell.tracker, box, n_poses, spec.design, spec.candidates, seed
+                cell.nominal,
+                cell.tracker,
+                box,
+                n_poses,
+                spec.design,
+                spec.candidates,
+                spec.design_seed,
+                cache_dir=None if cache_dir is None else Path(cache_dir) / DESIGNS_DIR,
             )
         test = reachable_poses(cell.nominal, box, spec.n_test, rng, spec.sampler)
         ideal = np.vstack([np.repeat(train, spec.shots, axis=0), test])
@@ -340,7 +363,7 @@ def build_dataset(
         if cached is not None:
             cached.input, cached.key, cached.meta = spec.input, key, meta | {"cache": "hit"}
             return cached
-    ds = simulate(cell, spec, seed, box)
+    ds = simulate(cell, spec, seed, box, cache_dir)
     ds.key, ds.meta = key, meta | {"cache": "miss" if cache_dir is not None else "off"}
     if cache_dir is not None:
         _save(Path(cache_dir), key, ds, meta | {"cell_identity": cell.describe()})

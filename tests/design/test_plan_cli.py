@@ -136,3 +136,31 @@ def test_design_poses_is_the_plans_design(base):
     registered = replace(tracker, frame_error=(1.0, -2.0, 0.5, 0.01, 0.0, -0.02))
     again = design_poses(mech, registered, box, 12, "d_optimal", 200, 0)
     np.testing.assert_array_equal(again, base.poses)
+
+
+def test_a_designed_dataset_is_one_plan_for_every_seed_and_is_cached(base, tmp_path):
+    """The design follows ``dataset.design_seed``, never the experiment seed: seeds 0 and 1
+    measure the same poses on different cells; a cached design is read back, a damaged cache
+    file is computed again."""
+    from ppps_bench.simulation.datasets import DESIGNS_DIR, DatasetSpec, build_dataset
+    from ppps_bench.simulation.presets import make_cell
+
+    spec = DatasetSpec(
+        n=40, n_train=12, box="paper_eq20_feasible", region="reachable", limits="strict",
+        design="d_optimal", candidates=200,
+    )  # fmt: skip
+    cells = [make_cell("tracker", s) for s in (0, 1)]
+    first = build_dataset(cells[0], spec, 0, cache_dir=tmp_path)
+    other = build_dataset(cells[1], spec, 1, cache_dir=tmp_path)
+    np.testing.assert_array_equal(first.ideal[first.train_idx], base.poses)
+    np.testing.assert_array_equal(other.ideal[other.train_idx], base.poses)
+    assert not np.array_equal(first.measured[first.train_idx], other.measured[other.train_idx])
+    (cached,) = (tmp_path / DESIGNS_DIR).glob("*.npy")
+    np.testing.assert_array_equal(np.load(cached), base.poses)
+    cached.write_bytes(b"damaged")
+    spec_again = replace(spec, n=41)  # a new dataset key: the design is looked up again
+    again = build_dataset(cells[0], spec_again, 0, cache_dir=tmp_path)
+    np.testing.assert_array_equal(again.ideal[again.train_idx], base.poses)
+    np.testing.assert_array_equal(np.load(cached), base.poses)
+    moved = build_dataset(cells[0], replace(spec, design_seed=1), 0)
+    assert not np.array_equal(moved.ideal[moved.train_idx], base.poses)
