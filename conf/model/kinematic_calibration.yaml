@@ -10,7 +10,8 @@ tol: ${default:}
 # registration (the tracker frame, 6 parameters), thermal (1/K per chain, reads temperature_c),
 # compliance (mm/kN per column, reads mass_t com_x_mm com_y_mm com_z_mm); [] = geometry only
 terms: ${default:}
-# none | tracker (whiten by the tracker's pose covariance: generalized least squares)
+# auto (tracker when the cell has a tracker with noise, else none) | none | tracker (whiten by
+# the tracker's pose covariance: generalized least squares)
 weighting: ${default:}
 # the tracker that measured the training poses (weighting=tracker): the cell's; null for a cell
 # without one (the paper cell, also the default of dataset=measured)

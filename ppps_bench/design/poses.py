@@ -97,15 +97,25 @@ def design_key(
     n_candidates: int,
     seed: int,
 ) -> str:
-    """SHA-256 of everything a design's poses follow from (the nominal geometry, limits and
-    actuation, the tracker's noise model, the box, n, the criterion, the candidates, the seed)."""
+    """SHA-256 of everything a design's poses follow from: the nominal geometry, limits and
+    actuation, the tracker's noise model (its MPE, multiplier, position and targets: not its
+    registration nests or gross shots, which the information does not hold), the box, n, the
+    criterion, the candidates, the seed."""
     g, lim = mechanism.geometry, mechanism.limits
     ident = {
         "version": DESIGN_VERSION,
         "geometry": [g.L, g.W, g.l, g.w, g.H],
         "limits": [lim.travel_x, lim.travel_y, lim.travel_z, lim.ball_hinge_deg],
         "actuation": list(mechanism.actuation.joints),
-        "tracker": repr(noise_model(tracker)),
+        "noise": None
+        if tracker is None
+        else [
+            tracker.mpe_um,
+            tracker.mpe_um_per_m,
+            tracker.noise_multiplier,
+            np.asarray(tracker.position_mm, dtype=float).tolist(),
+            np.asarray(tracker.targets_mm, dtype=float).tolist(),
+        ],
         "box": [np.asarray(box.low).tolist(), np.asarray(box.high).tolist()],
         "n": int(n),
         "criterion": criterion,

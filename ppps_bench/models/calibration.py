@@ -215,13 +215,16 @@ class KinematicCalibration(PoseCompensator):
         max_nfev: solver function-evaluation budget.
         tol: ``ftol = xtol = gtol`` of the solver.
         terms: a subset of ``registration``, ``thermal``, ``compliance`` (module doc).
-        weighting: ``none`` or ``tracker`` (whiten by ``tracker``'s propagated covariance).
+        weighting: ``none``, ``tracker`` (whiten by ``tracker``'s propagated covariance) or
+            ``auto`` (the default: ``tracker`` when a tracker with noise is given, else
+            ``none``; the resolved one is ``weighting_``).
         tracker: the :class:`~ppps_bench.simulation.LaserTracker` that measured the poses
             (needed by ``weighting="tracker"``).
         loss: ``linear`` (Levenberg-Marquardt), ``soft_l1`` or ``huber`` (trust-region).
         f_scale: the robust loss's soft margin, residual units (mm; sigmas when weighted).
 
-    Fitted: ``errors_`` (72,), ``extension_`` (m,) with ``extension_names_``, ``rank_``
+    Fitted: ``errors_`` (72,), ``extension_`` (m,) with ``extension_names_``, ``weighting_``,
+    ``rank_``
     (all kept directions) and ``term_rank_`` (per ``geometric`` and term), ``condition_number_``
     (s_max / s_rank of the combined column-scaled Jacobian), ``singular_values_`` (72 + m,),
     ``basis_`` (72 + m, rank), ``nominal_``, ``residual_rms_`` (mm, training drives, unweighted),
@@ -243,7 +246,7 @@ class KinematicCalibration(PoseCompensator):
         max_nfev: int = 100,
         tol: float = 1e-12,
         terms: Sequence[str] = (),
-        weighting: str = "none",
+        weighting: str = "auto",
         tracker: Any = None,
         loss: str = "linear",
         f_scale: float = 1.0,
@@ -288,9 +291,18 @@ class KinematicCalibration(PoseCompensator):
         if self.weighting == "tracker" and self.tracker is None:
             raise ValueError("weighting='tracker' needs tracker (a LaserTracker), got None")
 
+    def _weighting(self) -> str:
+        """``weighting`` with ``auto`` resolved: ``tracker`` when a tracker with noise measured
+        the poses (generalized least squares), else ``none``."""
+        if self.weighting != "auto":
+            return self.weighting
+        noisy = self.tracker is not None and not getattr(self.tracker, "noise_free", True)
+        return "tracker" if noisy else "none"
+
     def _whitening(self, nominal: Mechanism, P: np.ndarray) -> np.ndarray | None:
         """``L^-1`` (N, 6, 6) of ``Sigma_r = Jq Sigma_P Jq^T`` at the measured poses, or None."""
-        if self.weighting == "none":
+        self.weighting_ = self._weighting()
+        if self.weighting_ == "none":
             return None
         from ppps_bench.simulation.tracker import residual_covariance
 

@@ -49,7 +49,7 @@ CALIBRATION_TERMS = ("registration", "thermal", "compliance")
 #: ``terms`` / ``context`` that the pipeline resolves from what the data record
 #: (``ppps_bench.pipeline.experiment.resolve_auto_context``)
 AUTO = "auto"
-CALIBRATION_WEIGHTINGS = ("none", "tracker")
+CALIBRATION_WEIGHTINGS = ("auto", "none", "tracker")
 CALIBRATION_LOSSES = ("linear", "soft_l1", "huber")
 
 _METAHEURISTIC_RBF = {

@@ -204,6 +204,12 @@ def test_tracker_weighting_is_the_generalized_least_squares():
     assert gap > 0.1 * np.abs(gls).max()
     assert np.abs(J @ weighted.errors_ - gls).max() < 1e-3 * gap
     assert np.abs(J @ plain.errors_ - ols).max() < 1e-3 * gap
+    # the default, weighting=auto: generalized least squares when a noisy tracker is declared
+    auto = KinematicCalibration(tracker=tracker).fit(P, Y)
+    assert auto.weighting_ == "tracker" and plain.weighting_ == "none"
+    np.testing.assert_allclose(auto.errors_, weighted.errors_, rtol=1e-9, atol=1e-12)
+    quiet = KinematicCalibration(tracker=LaserTracker(mpe_um=0.0, mpe_um_per_m=0.0)).fit(P, Y)
+    assert quiet.weighting_ == "none"
 
 
 def test_soft_l1_ignores_one_percent_of_gross_shots(truth):
