@@ -105,6 +105,7 @@ DEFAULT_MARGIN_MM = 1e-3
 #: size limit of each (bytes)
 RUNS_CSV = "runs.csv"
 LEARNING_CURVE_RUNS_CSV = "learning_curve_runs.csv"
+DESIGN_CURVE_RUNS_CSV = "design_curve_runs.csv"
 MAX_RUNS_CSV_BYTES = 1_000_000
 #: every metric the report cites, in the per-run table
 CITED_METRICS = (
@@ -868,12 +869,19 @@ def build_report(
     uri: str,
     command: str,
     options: ReportOptions | None = None,
+    design: tuple[Selection | None, str | None] = (None, "none asked for"),
 ) -> list[str]:
-    """The sections of ``index.md``; figures and :data:`RUNS_CSV` are written into ``out``."""
+    """The sections of ``index.md``; figures and :data:`RUNS_CSV` are written into ``out``
+    (``design``: the design-curve selection, or ``None`` and why)."""
+    from ppps_bench.report.design_curve import design_section
+
     write_runs_table(runs_table({selection.experiment: selection.runs}), out / RUNS_CSV)
     if learning is not None:
         table = runs_table({learning.experiment: learning.runs})
         write_runs_table(table, out / LEARNING_CURVE_RUNS_CSV)
+    if design[0] is not None:
+        table = runs_table({design[0].experiment: design[0].runs})
+        write_runs_table(table, out / DESIGN_CURVE_RUNS_CSV)
     results = [analyse(cell, selection.of_cell(cell), options) for cell in selection.cells]
     curves = learning_curves(learning) if learning is not None else None
     by_cell = {r.cell: r.groups for r in results}
@@ -892,5 +900,6 @@ def build_report(
             ]
         ),
         learning_curve_section(learning, missing, curves, out),
+        design_section(*design, out),
         settings_section(list(selection.runs)),
     ]

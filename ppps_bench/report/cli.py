@@ -34,7 +34,7 @@ import signal
 import stat
 import sys
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Hashable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -53,6 +53,7 @@ DEFAULT_OUT = "outputs/reports"
 #: the MLflow experiment each kind reads by default
 DEFAULT_EXPERIMENT = {"paper": "paper_comparison", "benchmark": "benchmark", "stress": "stress"}
 DEFAULT_LEARNING_CURVE = "learning_curve"
+DEFAULT_DESIGN_CURVE = "design_curve"
 #: files of a report that every build writes anew (with its PNGs, SVGs and ``*runs.csv``
 #: tables): never carried over
 REGENERATED = ("index.md",)
@@ -136,6 +137,24 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         metavar="SWEEP_ID",
         help="benchmark only: the learning-curve sweep (repeatable; default: the only one)",
     )
+    parser.add_argument(
+        "--design-curve-experiment",
+        default=DEFAULT_DESIGN_CURVE,
+        help="benchmark only: the MLflow experiment of the design-curve runs "
+        "(+experiment=design_curve)",
+    )
+    parser.add_argument(
+        "--design-curve-tracking-uri",
+        default=None,
+        help="benchmark only: the MLflow store of the design-curve runs (default: --tracking-uri)",
+    )
+    parser.add_argument(
+        "--design-curve-sweep",
+        action="append",
+        default=[],
+        metavar="SWEEP_ID",
+        help="benchmark only: the design-curve sweep (repeatable; default: the only one)",
+    )
     from ppps_bench.report.benchmark import (
         DEFAULT_MARGIN_FLOOR_FRACTION,
         DEFAULT_MARGIN_MM,
@@ -204,7 +223,10 @@ def default_name(selection: Selection) -> str:
 
 
 def regenerate_command(
-    args: argparse.Namespace, selection: Selection, learning_curve: Selection | None
+    args: argparse.Namespace,
+    selection: Selection,
+    learning_curve: Selection | None,
+    design_curve: Selection | None = None,
 ) -> str:
     """The exact command that rebuilds this report from the same sweeps into the same folder."""
     parts = [
@@ -230,6 +252,11 @@ def regenerate_command(
     if args.kind == "benchmark" and learning_curve is not None:
         parts += ["--learning-curve-experiment", learning_curve.experiment]
         parts += [x for s in learning_curve.sweeps for x in ("--learning-curve-sweep", s.sweep_id)]
+    if args.kind == "benchmark" and design_curve is not None:
+        if args.design_curve_tracking_uri not in (None, args.tracking_uri):
+            parts += ["--design-curve-tracking-uri", portable(args.design_curve_tracking_uri)]
+        parts += ["--design-curve-experiment", design_curve.experiment]
+        parts += [x for s in design_curve.sweeps for x in ("--design-curve-sweep", s.sweep_id)]
     if portable(str(args.out)) != DEFAULT_OUT:
         parts += ["--out", portable(str(args.out))]
     if args.name:
@@ -243,28 +270,56 @@ def learning_curve_unit(run: RunRecord) -> tuple[str, str, str, int, int]:
     return (run.cell, *run.variant, run.n_train, run.seed)
 
 
+def select_companion(
+    client: object,
+    uri: str,
+    experiment: str,
+    sweeps: Sequence[str],
+    unit: Callable[[RunRecord], tuple[Hashable, ...]],
+    what: str,
+) -> tuple[Selection | None, str | None]:
+    """The selection of a benchmark report's companion experiment (the learning or the design
+    curve), or ``None`` and why (no such experiment, and no sweep of it asked for)."""
+    try:
+        children, parents = load_experiment(client, experiment, uri)
+    except ReportError as exc:
+        if sweeps:
+            raise
+        return None, str(exc)
+    return (
+        select_runs(children, parents, experiment=experiment, sweeps=sweeps, unit=unit, what=what),
+        None,
+    )
+
+
 def select_learning_curve(
     client: object, args: argparse.Namespace
 ) -> tuple[Selection | None, str | None]:
     """The learning-curve selection, or ``None`` and why (no such experiment, and none asked)."""
-    try:
-        children, parents = load_experiment(
-            client, args.learning_curve_experiment, args.tracking_uri
-        )
-    except ReportError as exc:
-        if args.learning_curve_sweep:
-            raise
-        return None, str(exc)
-    return (
-        select_runs(
-            children,
-            parents,
-            experiment=args.learning_curve_experiment,
-            sweeps=args.learning_curve_sweep,
-            unit=learning_curve_unit,
-            what="learning curve",
-        ),
-        None,
+    return select_companion(
+        client,
+        args.tracking_uri,
+        args.learning_curve_experiment,
+        args.learning_curve_sweep,
+        learning_curve_unit,
+        "learning curve",
+    )
+
+
+def select_design_curve(
+    client: object, args: argparse.Namespace
+) -> tuple[Selection | None, str | None]:
+    """The design-curve selection, or ``None`` and why (no such experiment, and none asked)."""
+    from ppps_bench.report.design_curve import design_unit
+
+    uri = args.design_curve_tracking_uri or args.tracking_uri
+    return select_companion(
+        client if uri == args.tracking_uri else open_store(uri),
+        uri,
+        args.design_curve_experiment,
+        args.design_curve_sweep,
+        design_unit,
+        "design curve",
     )
 
 
@@ -394,8 +449,11 @@ def build(args: argparse.Namespace) -> Path:
     learning_curve, missing = (
         select_learning_curve(client, args) if args.kind == "benchmark" else (None, None)
     )
+    design_curve, design_missing = (
+        select_design_curve(client, args) if args.kind == "benchmark" else (None, None)
+    )
     out = Path(args.out) / (args.name or default_name(selection))
-    command = regenerate_command(args, selection, learning_curve)
+    command = regenerate_command(args, selection, learning_curve, design_curve)
     uri = portable(args.tracking_uri)
     with signals_as_exit(), staged(out) as work:
         if args.kind == "benchmark":
@@ -405,7 +463,15 @@ def build(args: argparse.Namespace) -> Path:
                 tuple(args.references), args.margin_floor_fraction, args.margin_um / 1000.0
             )
             sections = benchmark.build_report(
-                client, selection, learning_curve, missing, work, uri, command, options
+                client,
+                selection,
+                learning_curve,
+                missing,
+                work,
+                uri,
+                command,
+                options,
+                design=(design_curve, design_missing),
             )
         elif args.kind == "stress":
             from ppps_bench.report import stress

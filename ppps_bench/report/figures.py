@@ -404,3 +404,70 @@ def ratio_grid_figure(
     ax.set_title(title.replace("`", ""))
     fig.tight_layout()
     return _save(fig, path, svg=True)
+
+
+def design_curve_figure(
+    panels: Mapping[str, Mapping[str, pd.DataFrame]],
+    thresholds: Sequence[float],
+    path: str | Path,
+) -> Path:
+    """Mean error after compensation (solid) and the design's noise floor (dashed, same colour)
+    against the budget in shots, log–log, one panel per cell, one colour per design.
+
+    ``panels[cell][design]`` has index the budget and columns ``after`` and ``floor`` (mm)."""
+    cells = list(panels)
+    fig, axes = plt.subplots(1, len(cells), figsize=(6.2 * len(cells), 4.8), squeeze=False)
+    designs = list(dict.fromkeys(d for cell in cells for d in panels[cell]))
+    for ax, cell in zip(axes[0], cells, strict=True):
+        for design, frame in panels[cell].items():
+            color = f"C{designs.index(design) % 10}"
+            n = frame.index.to_numpy(dtype=float)
+            ax.plot(n, frame["after"], marker="o", ms=3, lw=1.4, color=color, label=design)
+            ax.plot(n, frame["floor"], ls="--", lw=1.0, color=color)
+        for t in thresholds:
+            ax.axhline(t, color="0.5", ls=":", lw=1.0)
+            ax.annotate(f"{t:g} mm", (1.0, t), xycoords=("axes fraction", "data"), fontsize=8,
+                        ha="right", va="bottom", color="0.4")  # fmt: skip
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        grid = sorted({int(n) for f in panels[cell].values() for n in f.index})
+        ax.set_xticks(grid, [str(n) for n in grid])
+        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+        ax.set_xlabel("budget [shots] (dataset.n_train)")
+        ax.set_ylabel("mean position error [mm]: after (solid), floor (dashed)")
+        ax.set_title(f"cell {cell}")
+        ax.grid(True, which="both", alpha=0.3)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=9)
+    fig.suptitle("Design learning curves: means over seeds")
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    return _save(fig, path, svg=True)
+
+
+def design_poses_figure(
+    candidates: np.ndarray, chosen: np.ndarray, uniform: np.ndarray, design: str, path: str | Path
+) -> Path:
+    """Candidates (grey), a design's poses (red) and a uniform draw (blue): x–y [mm], z [mm]
+    against the tilt sqrt(alpha² + beta²) [deg], and alpha–beta [deg]."""
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.4))
+    views = (
+        (lambda P: P[:, 0], lambda P: P[:, 1], "x [mm]", "y [mm]"),
+        (
+            lambda P: np.hypot(P[:, 3], P[:, 4]),
+            lambda P: P[:, 2],
+            "tilt √(α² + β²) [deg]",
+            "z [mm]",
+        ),
+        (lambda P: P[:, 3], lambda P: P[:, 4], "α [deg]", "β [deg]"),
+    )
+    for ax, (fx, fy, xl, yl) in zip(axes, views, strict=True):
+        ax.scatter(fx(candidates), fy(candidates), s=3, color="0.8", label="candidates")
+        ax.scatter(fx(uniform), fy(uniform), s=10, color="C0", label="uniform")
+        ax.scatter(fx(chosen), fy(chosen), s=14, color="C3", marker="x", label=design)
+        ax.set_xlabel(xl)
+        ax.set_ylabel(yl)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8, loc="upper right")
+    fig.suptitle(f"The poses of a {design} design and of a uniform draw ({len(chosen)} each)")
+    fig.tight_layout()
+    return _save(fig, path, svg=True)

@@ -227,6 +227,17 @@ def build_report(
         + ", ".join(sorted({condition(r)[i] for r in runs}, key=_order))
         for i, f in enumerate(FACTORS)
     )
+    below = {v.label: sum(x < 1 for x in v.ratios().values() if np.isfinite(x)) for v in ordered}
+    below_text = (
+        "Below 1 means better than the floor, which is possible: the floor is what the noise "
+        "leaves to an unbiased identification of the cell's drawn parameters (the Cramér–Rao "
+        "bound of docs/design.md §6), and an estimator that shrinks its prediction toward "
+        "zero can beat that where the errors are small beside the noise. Conditions below 1: "
+        + ", ".join(f"{label} {k} of {len(conditions)}" for label, k in below.items() if k)
+        + "."
+        if any(below.values())
+        else ""
+    )
     return [
         "# Stress: each method's ratio to the noise floor, and its harm, over the conditions",
         f"Runs: MLflow experiment `{selection.experiment}` in `{uri}`, FINISHED children of "
@@ -241,6 +252,7 @@ def build_report(
         "position error after exceeds the one before.",
         "## Over every condition",
         md.table(*summary_table(unguarded, guarded)),
+        below_text,
         "## By stress",
         "Median over the other stresses of the per-condition ratio to the floor (unguarded):",
         md.table(*factor_table(unguarded)),
