@@ -784,6 +784,67 @@ def header_section(selection: Selection, learning: Selection | None, uri: str, c
     )
 
 
+#: the benchmark's wall-time goal on a 2-core machine with hydra/launcher=local_parallel, s
+#: (issue 22)
+WALL_GOAL_S = 30 * 60
+
+
+def cost_section(runs: Sequence[RunRecord]) -> str:
+    """The sweep's wall time (first run's start to last run's end, as MLflow recorded them)
+    against :data:`WALL_GOAL_S`, and what each model costs: its runs' job time (MLflow start
+    to end: data, fit, scoring, floor, logging) and fit time."""
+    timed = [r for r in runs if r.end_time > r.start_time > 0]
+    if not timed:
+        return "## Cost\n\nNo run recorded its start and end time."
+    wall = (max(r.end_time for r in timed) - min(r.start_time for r in timed)) / 1000.0
+    total = sum(r.end_time - r.start_time for r in timed) / 1000.0
+    by_model: dict[str, list[RunRecord]] = {}
+    for r in timed:
+        by_model.setdefault(r.variant_label, []).append(r)
+    rows = []
+    for label, mine in sorted(
+        by_model.items(), key=lambda kv: -sum(r.end_time - r.start_time for r in kv[1])
+    ):
+        job = np.array([(r.end_time - r.start_time) / 1000.0 for r in mine])
+        fit = metric_values(mine, FIT_SECONDS)
+        rows.append(
+            [
+                label,
+                str(len(mine)),
+                fmt(float(np.median(job)), ".3g"),
+                fmt(float(np.nanmedian(fit)), ".3g") if np.isfinite(fit).any() else "—",
+                fmt(float(job.sum()), ".4g"),
+                f"{100.0 * job.sum() / total:.1f} %",
+            ]
+        )
+    verdict = (
+        f"within the {WALL_GOAL_S / 60:.0f}-minute goal"
+        if wall <= WALL_GOAL_S
+        else f"{wall / WALL_GOAL_S:.2f} × the {WALL_GOAL_S / 60:.0f}-minute goal: it does not fit"
+    )
+    return "\n\n".join(
+        [
+            "## Cost",
+            f"{len(timed)} runs in {wall / 60:.1f} min of wall time, first start to last end "
+            f"({verdict}); their job times add up to {total / 60:.1f} min, so "
+            f"{total / wall:.2f} jobs ran at once on average. Per model, by total job time "
+            "(a job: MLflow start to end, with the data, the fit, the scoring, the noise floor "
+            "and the logging; Hydra's composition of each job is outside it):",
+            md.table(
+                [
+                    "model",
+                    "runs",
+                    "median job time [s]",
+                    "median fit time [s]",
+                    "total job time [s]",
+                    "share",
+                ],
+                rows,
+            ),
+        ]
+    )
+
+
 #: the characters of a commit hash the per-run table keeps (unambiguous in this repository)
 COMMIT_CHARS = 12
 #: the identity columns of the per-run table, before the varying params and the metrics
@@ -901,5 +962,6 @@ def build_report(
         ),
         learning_curve_section(learning, missing, curves, out),
         design_section(*design, out),
+        cost_section(list(selection.runs)),
         settings_section(list(selection.runs)),
     ]

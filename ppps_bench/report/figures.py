@@ -39,17 +39,19 @@ def trajectory_error_figure(
     path: str | Path,
     svg: bool = False,
 ) -> Path:
-    """Paper Fig. 13: |pose error| along the trajectory, before and after, six panels (log y);
-    ``svg``: an SVG beside the PNG (reports; a run's own artifact is a PNG only)."""
+    """Paper Fig. 13: the signed pose error along the trajectory, before and after, six panels
+    on a linear axis (a log axis of |error| dips to nothing at every zero crossing); ``svg``:
+    an SVG beside the PNG (reports; a run's own artifact is a PNG only)."""
     afters = {label: after} if isinstance(after, np.ndarray) else dict(after)
     fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
     idx = np.arange(before.shape[0])
     for k, (ax, axis) in enumerate(zip(axes.ravel(), POSE_AXES, strict=True)):
-        ax.semilogy(idx, np.abs(before[:, k]) + 1e-12, color="0.4", lw=1.2, label="before")
+        ax.plot(idx, before[:, k], color="0.4", lw=1.2, label="before")
         for name, arr in afters.items():
-            ax.semilogy(idx, np.abs(arr[:, k]) + 1e-12, lw=1.0, label=f"after ({name})")
+            ax.plot(idx, arr[:, k], lw=1.0, label=f"after ({name})" if name else "after")
+        ax.axhline(0.0, color="k", lw=0.6)
         ax.set_title(f"{POSE_SYMBOLS[axis]} error")
-        ax.set_ylabel(f"|error| [{POSE_UNITS[k]}]")
+        ax.set_ylabel(f"error [{POSE_UNITS[k]}]")
         ax.grid(True, which="major", alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("trajectory pose index")

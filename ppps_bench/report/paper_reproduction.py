@@ -540,7 +540,8 @@ def trajectory_section(preset: Preset, artifacts: Artifacts, out: Path) -> str:
     trajectory_error_figure(before, afters, "", out / filename, svg=True)
     ref = preset.reference if preset.reference in groups else next(iter(groups))
     caption = (
-        f"|Reached − target| per axis (x, y, z in mm; α, β, γ in degrees, log scale) along the "
+        f"Reached − target per axis, signed, on a linear scale (x, y, z in mm; α, β, γ in "
+        f"degrees) along the "
         f"{len(before)} trajectory poses for seed {seed}, the seed whose {ref} mean position "
         "error after is closest to its median over seeds; grey: before compensation. "
         + (

@@ -71,6 +71,7 @@ class RunRecord:
     start_time: int = 0
     artifact_uri: str = ""
     tags: dict[str, str] = field(default_factory=dict, repr=False)
+    end_time: int = 0
     params: dict[str, str] = field(default_factory=dict, repr=False)
     metrics: dict[str, float] = field(default_factory=dict, repr=False)
     guard: str = NO_GUARD
@@ -235,6 +236,7 @@ def _record(run: Any) -> RunRecord:
         parent_run_id=tags.get("mlflow.parentRunId", ""),
         status=str(run.info.status),
         start_time=int(run.info.start_time or 0),
+        end_time=int(run.info.end_time or 0),
         artifact_uri=str(run.info.artifact_uri or ""),
         tags=tags,
         params=params,
