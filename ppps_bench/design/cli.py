@@ -12,9 +12,7 @@ refused before any work: exit 2 and one line naming the option and its allowed v
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
@@ -63,16 +61,10 @@ def _poses(option: str, path: str | None) -> np.ndarray | None:
 
 
 def _save_atomic(path: Path, poses: np.ndarray) -> None:
+    from ppps_bench.files import atomic_write
     from ppps_bench.kinematics.trajectories import save_csv
 
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        save_csv(tmp, poses)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    atomic_write(path, lambda tmp: save_csv(tmp, poses))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -17,6 +17,7 @@ import numpy as np
 from ppps_bench.design.criteria import candidate_information, region_weight
 from ppps_bench.design.exchange import select
 from ppps_bench.design.order import safe_order
+from ppps_bench.files import atomic_write
 from ppps_bench.kinematics.mechanism import Mechanism
 from ppps_bench.kinematics.workspace import PoseBox, reachable_poses
 from ppps_bench.seeding import rng_for
@@ -71,16 +72,22 @@ def design_poses(
                 return poses
         except (OSError, ValueError):
             pass  # absent or unreadable: computed again
-    poses = _design(mechanism, tracker, box, n, criterion, n_candidates, seed, region)
+    cands = candidate_poses(mechanism, box, n_candidates, seed)
+    info = candidate_information(mechanism, noise_model(tracker), cands)
+    C = None
+    if criterion == "i_optimal":  # the only criterion that reads the operating region
+        region = region_poses(mechanism, box, seed) if region is None else region
+        C = region_weight(mechanism, info, region)
+    chosen = cands[select(info, int(n), criterion, design_rng(seed, "design"), C=C).indices]
+    poses = chosen[safe_order(mechanism, chosen).order]
     if path is not None:
-        from ppps_bench.simulation.datasets import _atomic_write
 
         def write(tmp: Path) -> None:
             with tmp.open("wb") as fh:
                 np.save(fh, poses, allow_pickle=False)
 
         path.parent.mkdir(parents=True, exist_ok=True)
-        _atomic_write(path, write)
+        atomic_write(path, write)
     return poses
 
 
@@ -123,26 +130,6 @@ def design_key(
         "seed": int(seed),
     }
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
-
-
-def _design(
-    mechanism: Mechanism,
-    tracker: LaserTracker | None,
-    box: PoseBox,
-    n: int,
-    criterion: str,
-    n_candidates: int,
-    seed: int,
-    region: np.ndarray | None,
-) -> np.ndarray:
-    cands = candidate_poses(mechanism, box, n_candidates, seed)
-    info = candidate_information(mechanism, noise_model(tracker), cands)
-    C = None
-    if criterion == "i_optimal":  # the only criterion that reads the operating region
-        region = region_poses(mechanism, box, seed) if region is None else region
-        C = region_weight(mechanism, info, region)
-    chosen = cands[select(info, int(n), criterion, design_rng(seed, "design"), C=C).indices]
-    return chosen[safe_order(mechanism, chosen).order]
 
 
 def noise_model(tracker: LaserTracker | None) -> LaserTracker | None:

@@ -247,6 +247,29 @@ def critical_difference_figure(
     return _save(fig, path, svg=True)
 
 
+def _budget_axes(
+    ax: plt.Axes,
+    grid: Sequence[int],
+    thresholds: Sequence[float],
+    xlabel: str,
+    ylabel: str,
+    title: str,
+) -> None:
+    """Log–log axes over a grid of budgets (ticks at each), the targets dotted and labelled."""
+    for t in thresholds:
+        ax.axhline(t, color="0.5", ls=":", lw=1.0)
+        ax.annotate(f"{t:g} mm", (1.0, t), xycoords=("axes fraction", "data"), fontsize=8,
+                    ha="right", va="bottom", color="0.4")  # fmt: skip
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xticks(list(grid), [str(n) for n in grid])
+    ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+
+
 def learning_curve_figure(
     panels: Mapping[str, Mapping[str, pd.DataFrame]],
     floors: Mapping[str, pd.Series],
@@ -283,19 +306,14 @@ def learning_curve_figure(
         floor = floors.get(cell)
         if floor is not None and len(floor):
             ax.plot(floor.index, floor.to_numpy(), "k--", lw=1.6, label="noise floor")
-        for t in thresholds:
-            ax.axhline(t, color="0.5", ls=":", lw=1.0)
-            ax.annotate(f"{t:g} mm", (1.0, t), xycoords=("axes fraction", "data"), fontsize=8,
-                        ha="right", va="bottom", color="0.4")  # fmt: skip
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        grid = sorted({n for curve in panels[cell].values() for n in curve.index})
-        ax.set_xticks(grid, [str(n) for n in grid])
-        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
-        ax.set_xlabel("training poses (dataset.n_train)")
-        ax.set_ylabel("mean position error after [mm]")
-        ax.set_title(f"cell {cell}")
-        ax.grid(True, which="both", alpha=0.3)
+        _budget_axes(
+            ax,
+            sorted({n for curve in panels[cell].values() for n in curve.index}),
+            thresholds,
+            "training poses (dataset.n_train)",
+            "mean position error after [mm]",
+            f"cell {cell}",
+        )
     handles, labels = axes[0, 0].get_legend_handles_labels()
     for ax in axes[0, 1:]:
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
@@ -426,19 +444,14 @@ def design_curve_figure(
             n = frame.index.to_numpy(dtype=float)
             ax.plot(n, frame["after"], marker="o", ms=3, lw=1.4, color=color, label=design)
             ax.plot(n, frame["floor"], ls="--", lw=1.0, color=color)
-        for t in thresholds:
-            ax.axhline(t, color="0.5", ls=":", lw=1.0)
-            ax.annotate(f"{t:g} mm", (1.0, t), xycoords=("axes fraction", "data"), fontsize=8,
-                        ha="right", va="bottom", color="0.4")  # fmt: skip
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        grid = sorted({int(n) for f in panels[cell].values() for n in f.index})
-        ax.set_xticks(grid, [str(n) for n in grid])
-        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
-        ax.set_xlabel("budget [shots] (dataset.n_train)")
-        ax.set_ylabel("mean position error [mm]: after (solid), floor (dashed)")
-        ax.set_title(f"cell {cell}")
-        ax.grid(True, which="both", alpha=0.3)
+        _budget_axes(
+            ax,
+            sorted({int(n) for f in panels[cell].values() for n in f.index}),
+            thresholds,
+            "budget [shots] (dataset.n_train)",
+            "mean position error [mm]: after (solid), floor (dashed)",
+            f"cell {cell}",
+        )
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=9)
     fig.suptitle("Design learning curves: means over seeds")

@@ -11,7 +11,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import time
 import warnings
 from dataclasses import asdict, dataclass, field
@@ -24,6 +23,7 @@ import numpy as np
 from ppps_bench import paper
 from ppps_bench.checks import POSITIVE_INT, Interval, ParameterError, one_of, validate
 from ppps_bench.design.names import DESIGNS
+from ppps_bench.files import atomic_write
 from ppps_bench.kinematics.mechanism import Mechanism
 from ppps_bench.kinematics.trajectories import paper_eq20, paper_eq20_feasible
 from ppps_bench.kinematics.workspace import (
@@ -436,19 +436,6 @@ def remove_orphans(cache_dir: Path, max_age_s: float = ORPHAN_AGE_S) -> list[Pat
     return removed
 
 
-def _atomic_write(path: Path, write: Any) -> None:
-    fd, tmp = tempfile.mkstemp(
-        dir=path.parent, prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp"
-    )
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def _save(cache_dir: Path, key: str, ds: Dataset, meta: dict[str, Any]) -> None:
     cache_dir.mkdir(parents=True, exist_ok=True)
     npz = cache_dir / f"{key}.npz"
@@ -461,6 +448,6 @@ def _save(cache_dir: Path, key: str, ds: Dataset, meta: dict[str, Any]) -> None:
                 **{CONTEXT_PREFIX + k: v for k, v in ds.context.items()},
             )
 
-    _atomic_write(npz, write_npz)
+    atomic_write(npz, write_npz)
     info = meta | {"npz_sha256": _sha256(npz)}
-    _atomic_write(cache_dir / f"{key}.json", lambda tmp: tmp.write_text(json.dumps(info, indent=2)))
+    atomic_write(cache_dir / f"{key}.json", lambda tmp: tmp.write_text(json.dumps(info, indent=2)))
