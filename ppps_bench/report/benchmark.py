@@ -799,8 +799,9 @@ def cost_section(runs: Sequence[RunRecord]) -> str:
     wall = (max(r.end_time for r in timed) - min(r.start_time for r in timed)) / 1000.0
     total = sum(r.end_time - r.start_time for r in timed) / 1000.0
     by_model: dict[str, list[RunRecord]] = {}
-    for r in timed:
-        by_model.setdefault(r.variant_label, []).append(r)
+    for r in timed:  # by model config: two configs may share a class and its label
+        name = r.model_config if r.guard == NO_GUARD else f"{r.model_config} + guard={r.guard}"
+        by_model.setdefault(name, []).append(r)
     rows = []
     for label, mine in sorted(
         by_model.items(), key=lambda kv: -sum(r.end_time - r.start_time for r in kv[1])
@@ -832,7 +833,7 @@ def cost_section(runs: Sequence[RunRecord]) -> str:
             "and the logging; Hydra's composition of each job is outside it):",
             md.table(
                 [
-                    "model",
+                    "model config",
                     "runs",
                     "median job time [s]",
                     "median fit time [s]",

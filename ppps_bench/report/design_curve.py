@@ -187,8 +187,8 @@ def poses_figure(out: Path) -> str:
         f"The {FIGURE_BUDGET} poses a {FIGURE_DESIGN.replace('_', '-')} design chooses",
         f"Grey: the {len(p.candidates)} reachable candidates of the tracker cell; red: the "
         f"design's {FIGURE_BUDGET} poses (design seed 0, as in the runs); blue: a uniform draw "
-        "of as many. Left: position x–y, middle: z against the tilt (|alpha|, |beta|), right: "
-        "the attitude angles.",
+        "of as many. Left: position x–y, middle: z against the tilt √(α² + β²), right: the "
+        "attitude angles α and β.",
     )
 
 
@@ -208,7 +208,7 @@ def design_section(
         TARGETS_MM,
         out / CURVES_FIGURE,
     )
-    models = sorted({f"`{r.cell}`: {r.label}" for r in runs})
+    models = sorted({f"`{r.cell}`: {r.label} (`model={r.model_config}`)" for r in runs})
     parts = [
         title,
         md.bullets(

@@ -408,7 +408,12 @@ def floor_figure(
 
 
 def ratio_grid_figure(
-    grid: np.ndarray, rows: Sequence[str], columns: Sequence[str], title: str, path: str | Path
+    grid: np.ndarray,
+    rows: Sequence[str],
+    columns: Sequence[str],
+    title: str,
+    path: str | Path,
+    quantity: str = "value",
 ) -> Path:
     """A heat map of ``log10(grid)`` (rows x columns, e.g. conditions x models of the ratio to
     the noise floor), each cell labelled with its value; 1 (log 0) is the colour scale's floor."""
@@ -420,7 +425,7 @@ def ratio_grid_figure(
             ax.text(j, i, f"{value:.2g}", ha="center", va="center", fontsize=7, color="w")
     ax.set_xticks(np.arange(len(columns)), list(columns), rotation=30, ha="right")
     ax.set_yticks(np.arange(len(rows)), list(rows), fontsize=7)
-    fig.colorbar(image, ax=ax, label="log10(value)")
+    fig.colorbar(image, ax=ax, label=f"log10({quantity})")
     ax.set_title(title.replace("`", ""))
     fig.tight_layout()
     return _save(fig, path, svg=True)

@@ -236,7 +236,7 @@ def _record(run: Any) -> RunRecord:
         parent_run_id=tags.get("mlflow.parentRunId", ""),
         status=str(run.info.status),
         start_time=int(run.info.start_time or 0),
-        end_time=int(run.info.end_time or 0),
+        end_time=int(getattr(run.info, "end_time", None) or 0),
         artifact_uri=str(run.info.artifact_uri or ""),
         tags=tags,
         params=params,

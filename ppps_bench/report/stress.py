@@ -221,6 +221,7 @@ def build_report(
         [v.label for v in ordered],
         "Mean position error after / noise floor (ratio of means over seeds)",
         out / FIGURE,
+        "after / noise floor",
     )
     stresses = "; ".join(
         f"{f.name.rstrip(' ×')} ({f.param}): "

@@ -10,7 +10,7 @@ from ppps_bench.report.runs import RunRecord
 def runs(wall_s):
     """Two models, two runs each, two at a time, over 1.5 x ``wall_s`` seconds; WOA-RBF costs
     three times the calibration."""
-    base = RunRecord("x", "M", "m", "m", "tracker", 0)
+    base = RunRecord("x", "M", "m", "m", "tracker", 0)  # model_config set per run below
     out, t = [], 1_000_000
     slow, fast = 0.75 * wall_s, 0.25 * wall_s
     for i, (label, cost) in enumerate((("WOA-RBF", slow), ("calibration", fast)) * 2):
