@@ -13,3 +13,4 @@ design: ${default:}     # uniform | d_optimal | a_optimal | e_optimal | i_optima
 candidates: ${default:} # reachable candidate poses a design chooses from
 shots: ${default:}      # each training pose measured this many times; n_train counts shots
 design_seed: ${default:} # the design's own fixed seed: one plan for every experiment seed
+candidates_path: ${default:} # a CSV of your candidate poses (x,y,z,alpha,beta,gamma) for a design

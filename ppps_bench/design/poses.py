@@ -53,18 +53,20 @@ def design_poses(
     seed: int,
     region: np.ndarray | None = None,
     cache_dir: Path | None = None,
+    candidates: np.ndarray | None = None,
 ) -> np.ndarray:
     """The ``n`` training poses (n, 6) [mm, deg] of design ``criterion``, in driving order:
     ``n_candidates`` reachable poses of ``box`` (stream ``design_candidates``), the design
     over them (:func:`~ppps_bench.design.exchange.select`, stream ``design``; ``region``
     (M, 6) for ``i_optimal``, by default :data:`REGION_POSES` reachable poses of ``box``) and
     :func:`~ppps_bench.design.order.safe_order`. Reads only the nominal ``mechanism`` and the
-    tracker's noise model (its registration frame error is ignored). With ``cache_dir`` (and
-    the default region) the poses are kept in ``<cache_dir>/<key>.npy``, ``key`` the SHA-256
-    of every input (:func:`design_key`), and read back from there."""
+    tracker's noise model (its registration frame error is ignored). ``candidates`` (N, 6):
+    a user's candidate poses inside the limits, in place of the sampled ones. With
+    ``cache_dir`` (and the default region) the poses are kept in ``<cache_dir>/<key>.npy``,
+    ``key`` the SHA-256 of every input (:func:`design_key`), and read back from there."""
     path = None
     if cache_dir is not None and region is None:
-        key = design_key(mechanism, tracker, box, n, criterion, n_candidates, seed)
+        key = design_key(mechanism, tracker, box, n, criterion, n_candidates, seed, candidates)
         path = Path(cache_dir) / f"{key}.npy"
         try:
             poses = np.load(path, allow_pickle=False)
@@ -72,7 +74,11 @@ def design_poses(
                 return poses
         except (OSError, ValueError):
             pass  # absent or unreadable: computed again
-    cands = candidate_poses(mechanism, box, n_candidates, seed)
+    cands = (
+        candidate_poses(mechanism, box, n_candidates, seed)
+        if candidates is None
+        else np.asarray(candidates, dtype=float)
+    )
     info = candidate_information(mechanism, noise_model(tracker), cands)
     C = None
     if criterion == "i_optimal":  # the only criterion that reads the operating region
@@ -103,11 +109,12 @@ def design_key(
     criterion: str,
     n_candidates: int,
     seed: int,
+    candidates: np.ndarray | None = None,
 ) -> str:
     """SHA-256 of everything a design's poses follow from: the nominal geometry, limits and
     actuation, the tracker's noise model (its MPE, multiplier, position and targets: not its
     registration nests or gross shots, which the information does not hold), the box, n, the
-    criterion, the candidates, the seed."""
+    criterion, the candidates (their count, or a user's poses), the seed."""
     g, lim = mechanism.geometry, mechanism.limits
     ident = {
         "version": DESIGN_VERSION,
@@ -126,7 +133,9 @@ def design_key(
         "box": [np.asarray(box.low).tolist(), np.asarray(box.high).tolist()],
         "n": int(n),
         "criterion": criterion,
-        "candidates": int(n_candidates),
+        "candidates": int(n_candidates)
+        if candidates is None
+        else hashlib.sha256(np.ascontiguousarray(candidates, dtype=float).tobytes()).hexdigest(),
         "seed": int(seed),
     }
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()

@@ -25,7 +25,7 @@ from ppps_bench.checks import POSITIVE_INT, Interval, ParameterError, one_of, va
 from ppps_bench.design.names import DESIGNS
 from ppps_bench.files import atomic_write
 from ppps_bench.kinematics.mechanism import Mechanism
-from ppps_bench.kinematics.trajectories import paper_eq20, paper_eq20_feasible
+from ppps_bench.kinematics.trajectories import load_csv, paper_eq20, paper_eq20_feasible
 from ppps_bench.kinematics.workspace import (
     LIMIT_MODES,
     SAMPLERS,
@@ -76,6 +76,9 @@ class DatasetSpec:
     poses stay uniform. A design is computed with its own fixed ``design_seed`` (candidates,
     region, tie-breaking), never the experiment seed: one plan is one set of poses, measured on
     the cell of every seed; :func:`build_dataset` keeps it in ``<cache_dir>/designs``.
+    ``candidates_path``: a CSV of the user's candidate poses (``x,y,z,alpha,beta,gamma``, mm /
+    deg) that the design chooses from instead of ``candidates`` sampled ones; those outside the
+    nominal limits are dropped.
     """
 
     n: int = paper.PAPER_DATASET["n_poses"]
@@ -90,6 +93,7 @@ class DatasetSpec:
     candidates: int = 3000
     shots: int = 1
     design_seed: int = 0
+    candidates_path: str | None = None
 
     _parameter_constraints: ClassVar[dict] = {
         "n": [Interval(Integral, 2, None, closed="left")],
@@ -128,7 +132,13 @@ class DatasetSpec:
                 "uniform unless region is reachable (a design chooses among reachable poses)",
                 self.design,
             )
-        if self.design != "uniform" and self.n_train // self.shots > self.candidates:
+        if self.candidates_path is not None:
+            self._check_candidates_path()
+        if (
+            self.design != "uniform"
+            and self.candidates_path is None
+            and self.n_train // self.shots > self.candidates
+        ):
             raise ParameterError(
                 type(self).__name__,
                 "candidates",
@@ -154,6 +164,23 @@ class DatasetSpec:
     @property
     def n_test(self) -> int:
         return self.n - self.n_train
+
+    def _check_candidates_path(self) -> None:
+        owner = type(self).__name__
+        if self.design == "uniform":
+            raise ParameterError(
+                owner,
+                "candidates_path",
+                "null unless a design other than uniform chooses from the candidates",
+                self.candidates_path,
+            )
+        if not Path(str(self.candidates_path)).is_file():
+            raise ParameterError(
+                owner,
+                "candidates_path",
+                "a readable CSV of poses x,y,z,alpha,beta,gamma (mm, deg)",
+                self.candidates_path,
+            )
 
     def resolve_box(self, mechanism: Mechanism) -> PoseBox:
         """The sampling box for ``mechanism`` (its home height)."""
@@ -226,6 +253,7 @@ _KEY_DEFAULTS = {
     "candidates": 3000,
     "shots": 1,
     "design_seed": 0,
+    "candidates_path": None,
 }
 
 
@@ -245,6 +273,8 @@ def dataset_key(cell: Cell, spec: DatasetSpec, seed: int, box: PoseBox) -> str:
     }
     if spec.design != "uniform":  # designs drawn from their own design_seed since issue 23
         ident["design_seed"] = int(spec.design_seed)
+    if spec.candidates_path is not None:  # the file's content, not only its name
+        ident["candidates_sha256"] = _sha256(Path(spec.candidates_path))
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
 
 
@@ -275,6 +305,7 @@ def simulate(
                 spec.candidates,
                 spec.design_seed,
                 cache_dir=None if cache_dir is None else Path(cache_dir) / DESIGNS_DIR,
+                candidates=user_candidates(cell.nominal, spec, n_poses),
             )
         test = reachable_poses(cell.nominal, box, spec.n_test, rng, spec.sampler)
         ideal = np.vstack([np.repeat(train, spec.shots, axis=0), test])
@@ -295,6 +326,21 @@ def simulate(
     return Dataset(
         ideal, commanded, reached, measured, delta_d, train, test, spec.input, context=context
     )
+
+
+def user_candidates(mechanism: Mechanism, spec: DatasetSpec, n: int) -> np.ndarray | None:
+    """The poses of ``spec.candidates_path`` inside ``mechanism``'s limits (``None`` without
+    one); a :class:`ValueError` if fewer than the ``n`` poses to choose remain."""
+    if spec.candidates_path is None:
+        return None
+    poses = load_csv(spec.candidates_path)
+    inside = mechanism.within_limits(poses)
+    if inside.sum() < n:
+        raise ValueError(
+            f"dataset.candidates_path={spec.candidates_path}: {int(inside.sum())} of its "
+            f"{len(poses)} poses lie inside the limits, fewer than the {n} poses to choose"
+        )
+    return poses[inside]
 
 
 def row_context(cell: Cell, commanded: np.ndarray, seed: int) -> dict[str, np.ndarray]:

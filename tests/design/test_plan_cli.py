@@ -164,3 +164,36 @@ def test_a_designed_dataset_is_one_plan_for_every_seed_and_is_cached(base, tmp_p
     np.testing.assert_array_equal(np.load(cached), base.poses)
     moved = build_dataset(cells[0], replace(spec, design_seed=1), 0)
     assert not np.array_equal(moved.ideal[moved.train_idx], base.poses)
+
+
+def test_a_design_chooses_among_a_users_candidates_csv(base, tmp_path):
+    """``dataset.candidates_path``: the design chooses among the CSV's poses inside the limits
+    (those outside dropped); a missing file, or one with a uniform design, is refused naming
+    the key before any work."""
+    from ppps_bench.pipeline.errors import ConfigError
+    from ppps_bench.simulation.datasets import build_dataset
+    from ppps_bench.simulation.presets import make_cell
+
+    outside = base.candidates[:15].copy()
+    outside[:, 1] += 3000.0
+    path = tmp_path / "candidates.csv"
+    save_csv(path, np.vstack([outside, base.candidates]))
+    overrides = [
+        "cell=tracker", "model=kinematic_calibration", "dataset.design=d_optimal",
+        f"dataset.candidates_path={path}",
+        "dataset.n=40", "dataset.n_train=12",
+    ]  # fmt: skip
+    spec = build_components(compose(overrides)).dataset_spec
+    ds = build_dataset(make_cell("tracker", 0), spec, 0, cache_dir=tmp_path / "cache")
+    train = ds.ideal[ds.train_idx]
+    # the same candidates (to the CSV's 10 digits), so the same design as the plan over them
+    np.testing.assert_allclose(train, base.poses, rtol=1e-8, atol=1e-6)
+    again = build_dataset(make_cell("tracker", 0), spec, 0, cache_dir=tmp_path / "cache")
+    np.testing.assert_array_equal(again.ideal[again.train_idx], train)
+    for bad, words in (
+        ([f"dataset.candidates_path={tmp_path / 'none.csv'}"], "readable CSV"),
+        (["dataset.design=uniform"], "null unless a design"),
+    ):
+        with pytest.raises(ConfigError, match=r"dataset\.candidates_path") as info:
+            build_components(compose([*overrides, *bad]))
+        assert words in str(info.value)
