@@ -73,7 +73,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--n", required=True, help="poses to choose")
     parser.add_argument("--criterion", default="d_optimal", help=" | ".join(CRITERIA))
     parser.add_argument("--candidates", default="3000", help="reachable candidate poses to draw")
-    parser.add_argument("--seed", default="0", help="experiment seed (an integer >= 0)")
+    parser.add_argument(
+        "--seed",
+        default="0",
+        help="the design's seed, dataset.design_seed (an integer >= 0; 0: the poses the "
+        "experiments measure)",
+    )
     parser.add_argument("--out", required=True, help="CSV of the ordered poses to write")
     parser.add_argument("--region", default=None, help="CSV of the operating region's poses")
     parser.add_argument("--candidates-csv", default=None, help="CSV of candidate poses")
