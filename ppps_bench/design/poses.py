@@ -70,10 +70,10 @@ def design_poses(
         path = Path(cache_dir) / f"{key}.npy"
         try:
             poses = np.load(path, allow_pickle=False)
-            if poses.shape == (int(n), 6) and np.all(np.isfinite(poses)):
+            if poses.dtype == float and poses.shape == (int(n), 6) and np.isfinite(poses).all():
                 return poses
-        except (OSError, ValueError):
-            pass  # absent or unreadable: computed again
+        except (OSError, ValueError, EOFError):
+            pass  # absent, empty or unreadable: computed again
     cands = (
         candidate_poses(mechanism, box, n_candidates, seed)
         if candidates is None

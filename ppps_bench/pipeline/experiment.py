@@ -402,6 +402,26 @@ def logged_metric_names(validation: bool) -> list[str]:
     return [*names, *validation_metric_names()] if validation else names
 
 
+def check_candidates(spec: Any, mechanism: Any) -> None:
+    """A user's candidate CSV (``dataset.candidates_path``) is read and holds, inside the
+    limits, at least the poses the design chooses: checked before any work."""
+    if getattr(spec, "candidates_path", None) is None:
+        return
+    from ppps_bench.csv_io import FileFormatError
+    from ppps_bench.simulation.datasets import user_candidates
+
+    try:
+        user_candidates(mechanism, spec, spec.n_train // spec.shots)
+    except (FileFormatError, OSError) as exc:
+        raise ConfigError(
+            "dataset.candidates_path",
+            f"dataset.candidates_path={spec.candidates_path}: {exc} (want a CSV with header "
+            "x,y,z,alpha,beta,gamma in mm / deg)",
+        ) from None
+    except ValueError as exc:
+        raise ConfigError("dataset.candidates_path", str(exc)) from None
+
+
 def check_objective(metric: str, folds: int) -> None:
     """``optimized_metric`` is a logged metric computed from measured training data only
     (docs/design.md §9): the families of :data:`ppps_bench.metrics.OBJECTIVE_FAMILIES`."""
@@ -462,6 +482,7 @@ def build_components(cfg: DictConfig) -> Components:
         n_train = spec.n_train
         available = parts["cell"].context_columns
         source = f"cell={parts['cell'].name}"
+        check_candidates(spec, parts["mechanism"])
     resolve_auto_context(parts["model"], available)
     check_model(parts["model"], n_train)
     check_context_available(parts["model"], available, source)

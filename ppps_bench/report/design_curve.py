@@ -87,10 +87,13 @@ def _needed_text(n: int | None, largest: int) -> str:
     return f"> {largest}" if n is None else str(n)
 
 
+def _largest(curves: DesignCurves, cell: str, design: str) -> int:
+    return int(curves.frames[cell][design].index.max())
+
+
 def needed_table(curves: DesignCurves) -> tuple[list[str], list[list[str]]]:
     """Per cell and design, the shots needed for each target: by the error after (mean over
     seeds) and by the design's floor."""
-    largest = max(curves.budgets)
     header = [
         "cell",
         "design",
@@ -104,9 +107,14 @@ def needed_table(curves: DesignCurves) -> tuple[list[str], list[list[str]]]:
                 [
                     f"`{cell}`",
                     design,
-                    *(_needed_text(curves.needed(cell, design, t), largest) for t in TARGETS_MM),
                     *(
-                        _needed_text(curves.needed(cell, design, t, "floor"), largest)
+                        _needed_text(curves.needed(cell, design, t), _largest(curves, cell, design))
+                        for t in TARGETS_MM
+                    ),
+                    *(
+                        _needed_text(
+                            curves.needed(cell, design, t, "floor"), _largest(curves, cell, design)
+                        )
                         for t in TARGETS_MM
                     ),
                 ]
@@ -145,27 +153,32 @@ def goal_rows(curves: DesignCurves) -> tuple[list[str], list[list[str]]]:
         "uniform needs",
     ]
     rows = []
-    largest = max(curves.budgets)
     for cell, target, budget in GOALS:
+        goal = f"`{cell}`: {target:g} mm from ≤ {budget} shots"
         per = curves.frames.get(cell)
-        if not per:
-            continue
-        at = {d: f.loc[budget] for d, f in per.items() if budget in f.index}
+        at = {d: f.loc[budget] for d, f in (per or {}).items() if budget in f.index}
         if not at:
+            rows.append([goal, f"not run: no {budget}-shot runs on `{cell}`", *["—"] * 5])
             continue
         best = min(at, key=lambda d: at[d]["after"])
         after, floor = at[best]["after"], at[best]["floor"]
-        met = after <= target
+        reached = [
+            d for d in per if (k := curves.needed(cell, d, target)) is not None and k <= budget
+        ]
         uniform = at.get("uniform")
         rows.append(
             [
-                f"`{cell}`: {target:g} mm from ≤ {budget} shots",
-                "yes" if met else f"no: {after / target:.2f} × the target",
+                goal,
+                f"yes ({', '.join(reached)})"
+                if reached
+                else f"no: {after / target:.2f} × the target",
                 best,
                 length_text(after),
                 length_text(floor),
                 length_text(uniform["after"]) if uniform is not None else "—",
-                _needed_text(curves.needed(cell, "uniform", target), largest)
+                _needed_text(
+                    curves.needed(cell, "uniform", target), _largest(curves, cell, "uniform")
+                )
                 if "uniform" in per
                 else "—",
             ]
@@ -174,8 +187,7 @@ def goal_rows(curves: DesignCurves) -> tuple[list[str], list[list[str]]]:
 
 
 def poses_figure(out: Path) -> str:
-    """The chosen-poses figure (a D-optimal design beside a uniform draw on the tracker cell),
-    or "" where the design cannot be computed here."""
+    """The chosen-poses figure: a D-optimal design beside a uniform draw on the tracker cell."""
     from ppps_bench.design.plan import plan
     from ppps_bench.report.figures import design_poses_figure
 

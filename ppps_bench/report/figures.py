@@ -416,7 +416,7 @@ def ratio_grid_figure(
     quantity: str = "value",
 ) -> Path:
     """A heat map of ``log10(grid)`` (rows x columns, e.g. conditions x models of the ratio to
-    the noise floor), each cell labelled with its value; 1 (log 0) is the colour scale's floor."""
+    the noise floor), each cell labelled with its value."""
     grid = np.asarray(grid, dtype=float)
     fig, ax = plt.subplots(figsize=(1.2 * len(columns) + 3.5, 0.3 * len(rows) + 1.8))
     image = ax.imshow(np.log10(np.where(grid > 0, grid, np.nan)), cmap="viridis", aspect="auto")

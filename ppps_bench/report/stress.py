@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ppps_bench.metrics import FLOOR_METRIC, RANK_METRIC
+from ppps_bench.metrics import BEFORE_METRIC, FLOOR_METRIC, RANK_METRIC
 from ppps_bench.report import markdown as md
 from ppps_bench.report.benchmark import RUNS_CSV, runs_table, write_runs_table
 from ppps_bench.report.figures import ratio_grid_figure
@@ -133,7 +133,8 @@ def summary_table(unguarded: Sequence[Variant], guarded: Mapping[str, Variant]) 
         "lowest (condition)",
         "highest (condition)",
         "runs worse than uncompensated, unguarded",
-        "runs worse than uncompensated, guard=clip",
+        "runs worse than uncompensated, "
+        + " / ".join(sorted({f"guard={v.guard}" for v in guarded.values()}) or ["guarded"]),
     ]
     rows = []
     for v in sorted(unguarded, key=lambda v: _ratio_range(v)[0]):
@@ -158,7 +159,12 @@ def harm_text(runs: Sequence[RunRecord]) -> str:
     worse = worse_than_before(runs)
     if not worse:
         return f"0 of {len(runs)}"
-    worst = max(r.metrics[RANK_METRIC] / r.metrics["before/mean_position_error_mm"] for r in worse)
+    worst = max(
+        r.metrics[RANK_METRIC] / r.metrics[BEFORE_METRIC]
+        if r.metrics[BEFORE_METRIC] > 0
+        else np.inf
+        for r in worse
+    )
     return f"{len(worse)} of {len(runs)} (worst {worst:.3g} × before)"
 
 

@@ -271,7 +271,7 @@ def dataset_key(cell: Cell, spec: DatasetSpec, seed: int, box: PoseBox) -> str:
         "box": [list(box.low), list(box.high)],
         "seed": int(seed),
     }
-    if spec.design != "uniform":  # designs drawn from their own design_seed since issue 23
+    if spec.design != "uniform":  # a design's poses follow design_seed, not the seed
         ident["design_seed"] = int(spec.design_seed)
     if spec.candidates_path is not None:  # the file's content, not only its name
         ident["candidates_sha256"] = _sha256(Path(spec.candidates_path))
@@ -405,6 +405,7 @@ def build_dataset(
     }
     if cache_dir is not None:
         remove_orphans(Path(cache_dir))
+        remove_orphans(Path(cache_dir) / DESIGNS_DIR)
         cached = _load(Path(cache_dir), key)
         if cached is not None:
             cached.input, cached.key, cached.meta = spec.input, key, meta | {"cache": "hit"}

@@ -190,9 +190,15 @@ def test_a_design_chooses_among_a_users_candidates_csv(base, tmp_path):
     np.testing.assert_allclose(train, base.poses, rtol=1e-8, atol=1e-6)
     again = build_dataset(make_cell("tracker", 0), spec, 0, cache_dir=tmp_path / "cache")
     np.testing.assert_array_equal(again.ideal[again.train_idx], train)
+    header = tmp_path / "header.csv"
+    header.write_text("a,b,c\n1,2,3\n")
+    few = tmp_path / "few.csv"
+    save_csv(few, np.vstack([outside, base.candidates[:5]]))
     for bad, words in (
         ([f"dataset.candidates_path={tmp_path / 'none.csv'}"], "readable CSV"),
         (["dataset.design=uniform"], "null unless a design"),
+        ([f"dataset.candidates_path={header}"], "want a CSV with header"),
+        ([f"dataset.candidates_path={few}"], "5 of its 20 poses lie inside the limits"),
     ):
         with pytest.raises(ConfigError, match=r"dataset\.candidates_path") as info:
             build_components(compose([*overrides, *bad]))

@@ -47,7 +47,7 @@ def test_means_needed_shots_and_goals(selection, tmp_path):
     assert curves.needed("tracker", "d_optimal", 0.002, "floor") == 500  # 0.8 x that
     text = design_curve.design_section(selection, None, tmp_path, figure=False)
     assert "## How many measurements" in text
-    assert "| `tracker`: 0.005 mm from ≤ 125 shots | yes | d_optimal |" in text
+    assert "| `tracker`: 0.005 mm from ≤ 125 shots | yes (d_optimal) | d_optimal |" in text
     assert "| `tracker`: 0.002 mm from ≤ 500 shots | no: 1.12 × the target | d_optimal |" in text
     assert (tmp_path / design_curve.CURVES_FIGURE).exists()
     assert (tmp_path / "design_curves.svg").exists()
