@@ -131,6 +131,12 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         help="benchmark only: the MLflow experiment of the learning-curve runs",
     )
     parser.add_argument(
+        "--learning-curve-tracking-uri",
+        default=None,
+        help="benchmark only: the MLflow store of the learning-curve runs (default: "
+        "--tracking-uri)",
+    )
+    parser.add_argument(
         "--learning-curve-sweep",
         action="append",
         default=[],
@@ -250,6 +256,8 @@ def regenerate_command(
         if args.margin_um != DEFAULT_MARGIN_MM * 1000.0:
             parts += ["--margin-um", f"{args.margin_um:g}"]
     if args.kind == "benchmark" and learning_curve is not None:
+        if args.learning_curve_tracking_uri not in (None, args.tracking_uri):
+            parts += ["--learning-curve-tracking-uri", portable(args.learning_curve_tracking_uri)]
         parts += ["--learning-curve-experiment", learning_curve.experiment]
         parts += [x for s in learning_curve.sweeps for x in ("--learning-curve-sweep", s.sweep_id)]
     if args.kind == "benchmark" and design_curve is not None:
@@ -296,9 +304,10 @@ def select_learning_curve(
     client: object, args: argparse.Namespace
 ) -> tuple[Selection | None, str | None]:
     """The learning-curve selection, or ``None`` and why (no such experiment, and none asked)."""
+    uri = args.learning_curve_tracking_uri or args.tracking_uri
     return select_companion(
-        client,
-        args.tracking_uri,
+        client if uri == args.tracking_uri else open_store(uri),
+        uri,
         args.learning_curve_experiment,
         args.learning_curve_sweep,
         learning_curve_unit,

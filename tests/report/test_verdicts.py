@@ -398,3 +398,20 @@ def test_the_regenerate_command_keeps_non_default_options():
     command = cli.regenerate_command(args, selection, None)
     assert "--references gp" in command and "--margin-um 2" in command
     assert "--margin-floor-fraction" not in command
+
+
+def test_the_regenerate_command_names_the_companion_stores():
+    """Learning- and design-curve runs in other stores: the command names those stores."""
+    selection = Selection("benchmark", (), ("tracker",), (), True)
+    curve = Selection("learning_curve", (), ("tracker",), (), True)
+    design = Selection("design_curve", (), ("tracker",), (), True)
+    argv = ["--kind", "benchmark", "--tracking-uri", "x"]
+    same = cli.parse_args(argv)
+    command = cli.regenerate_command(same, selection, curve, design)
+    assert "tracking-uri y" not in command and "--design-curve-experiment design_curve" in command
+    other = cli.parse_args(
+        [*argv, "--learning-curve-tracking-uri", "y", "--design-curve-tracking-uri", "z"]
+    )
+    command = cli.regenerate_command(other, selection, curve, design)
+    assert "--learning-curve-tracking-uri y" in command
+    assert "--design-curve-tracking-uri z" in command
