@@ -14,7 +14,8 @@ from ppps_bench.config import compose
 from ppps_bench.measurements import Measurements, save_measurements
 from ppps_bench.pipeline.experiment import run_config
 
-SETTINGS = ["model=kinematic_calibration", "tracking=off"]
+#: a measured file declares no tracker, so both sides fit by ordinary least squares
+SETTINGS = ["model=kinematic_calibration", "model.weighting=none", "tracking=off"]
 
 
 @pytest.mark.slow
@@ -69,7 +70,7 @@ def test_the_context_round_trips_through_the_file_the_fit_and_compensate(tmp_pat
     from ppps_bench.simulation.datasets import verification_context
     from ppps_bench.simulation.scoring import commanded_context
 
-    fit = ["model=kinematic_calibration", "+model.terms=[thermal]", "tracking=off"]
+    fit = ["+model.terms=[thermal]", *SETTINGS]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         memory = run_config(

@@ -207,11 +207,9 @@ def test_a_measured_value_out_of_range_names_its_line_and_column(tmp_path):
 
 
 def test_a_cache_write_names_its_temporary_file_by_its_pid(tmp_path):
-    from ppps_bench.simulation import datasets
+    from ppps_bench.files import atomic_write
 
     seen = []
-    datasets._atomic_write(
-        tmp_path / "k.npz", lambda tmp: seen.append(tmp.name) or tmp.write_text("x")
-    )
+    atomic_write(tmp_path / "k.npz", lambda tmp: seen.append(tmp.name) or tmp.write_text("x"))
     assert seen[0].startswith(f".k.npz.{os.getpid()}.") and seen[0].endswith(".tmp")
     assert [p.name for p in tmp_path.iterdir()] == ["k.npz"]

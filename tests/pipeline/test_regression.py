@@ -36,7 +36,7 @@ ABS = 1e-12
 #: the paper's region (Eq. 20 and its box), which the tracker cell's reachable workspace replaces
 PAPER_WORLD = ("dataset=paper_600", "trajectory=paper_eq20")
 
-#: (overrides, {metric: value}) measured at commit f812d95
+#: (overrides, {metric: value}) measured at commit f812d95 unless a case says otherwise
 PINNED = {
     "rbf paper seed 0": (
         ["+experiment=rbf"],
@@ -59,13 +59,30 @@ PINNED = {
         },
     ),
     "kinematic_calibration tracker seed 1": (
-        ["+experiment=kinematic_calibration", "cell=tracker", "seed=1", *PAPER_WORLD],
+        [
+            "+experiment=kinematic_calibration",
+            "cell=tracker",
+            "seed=1",
+            *PAPER_WORLD,
+            "model.weighting=none",  # the ordinary least squares these pins were measured with
+        ],
         {
             BEFORE_POSITION: 0.12325751324884356,
             AFTER_POSITION: 0.003381290180868891,
             MEAN_POSE_IMPROVEMENT: 94.15363397760142,
             AFTER_MAX_GAMMA: 5.805734392500702e-05,
             EPS_MEAN_DX1: 0.017052391450889673,
+        },
+    ),
+    # weighting=auto, the default (generalized least squares): measured at commit 450bb34
+    "kinematic_calibration tracker seed 1 weighted": (
+        ["+experiment=kinematic_calibration", "cell=tracker", "seed=1", *PAPER_WORLD],
+        {
+            BEFORE_POSITION: 0.12325751324884383,
+            AFTER_POSITION: 0.0030576423230022315,
+            MEAN_POSE_IMPROVEMENT: 95.02052903428067,
+            AFTER_MAX_GAMMA: 5.0263709630815064e-05,
+            EPS_MEAN_DX1: 0.017067780047873383,
         },
     ),
 }
