@@ -280,20 +280,24 @@ def learning_curve_unit(run: RunRecord) -> tuple[str, str, str, int, int]:
 
 def select_companion(
     client: object,
-    uri: str,
-    experiment: str,
-    sweeps: Sequence[str],
+    args: argparse.Namespace,
+    name: str,
     unit: Callable[[RunRecord], tuple[Hashable, ...]],
-    what: str,
 ) -> tuple[Selection | None, str | None]:
-    """The selection of a benchmark report's companion experiment (the learning or the design
-    curve), or ``None`` and why (no such experiment, and no sweep of it asked for)."""
+    """The selection of a benchmark report's companion experiment ``name`` (``learning_curve``
+    or ``design_curve``: the options ``--<name>-experiment``, ``--<name>-sweep`` and
+    ``--<name>-tracking-uri``), or ``None`` and why (no such experiment, and no sweep of it
+    asked for)."""
+    uri = getattr(args, f"{name}_tracking_uri") or args.tracking_uri
+    experiment, sweeps = getattr(args, f"{name}_experiment"), getattr(args, f"{name}_sweep")
     try:
-        children, parents = load_experiment(client, experiment, uri)
+        store = client if uri == args.tracking_uri else open_store(uri)
+        children, parents = load_experiment(store, experiment, uri)
     except ReportError as exc:
         if sweeps:
             raise
         return None, str(exc)
+    what = name.replace("_", " ")
     return (
         select_runs(children, parents, experiment=experiment, sweeps=sweeps, unit=unit, what=what),
         None,
@@ -304,15 +308,7 @@ def select_learning_curve(
     client: object, args: argparse.Namespace
 ) -> tuple[Selection | None, str | None]:
     """The learning-curve selection, or ``None`` and why (no such experiment, and none asked)."""
-    uri = args.learning_curve_tracking_uri or args.tracking_uri
-    return select_companion(
-        client if uri == args.tracking_uri else open_store(uri),
-        uri,
-        args.learning_curve_experiment,
-        args.learning_curve_sweep,
-        learning_curve_unit,
-        "learning curve",
-    )
+    return select_companion(client, args, "learning_curve", learning_curve_unit)
 
 
 def select_design_curve(
@@ -321,15 +317,7 @@ def select_design_curve(
     """The design-curve selection, or ``None`` and why (no such experiment, and none asked)."""
     from ppps_bench.report.design_curve import design_unit
 
-    uri = args.design_curve_tracking_uri or args.tracking_uri
-    return select_companion(
-        client if uri == args.tracking_uri else open_store(uri),
-        uri,
-        args.design_curve_experiment,
-        args.design_curve_sweep,
-        design_unit,
-        "design curve",
-    )
+    return select_companion(client, args, "design_curve", design_unit)
 
 
 def _stage_name(out: Path, role: str) -> str:
