@@ -43,3 +43,16 @@ def synthetic_dataset(
     X = random_poses(rng, n_train + n_test)
     Y = drive_errors(true, nominal, X)
     return X[:n_train], Y[:n_train], X[n_train:], Y[n_train:], true
+
+
+def reachable_candidates(seed: int, n: int, m: int) -> tuple[Mechanism, np.ndarray, np.ndarray]:
+    """The paper mechanism, ``n`` reachable candidate poses and ``m`` region poses of the box
+    around Eq. 20 scaled into the travel (+10 %), from one generator of ``seed`` (design tests)."""
+    from ppps_bench.kinematics.trajectories import paper_eq20_feasible
+    from ppps_bench.kinematics.workspace import PoseBox, reachable_poses
+
+    mech = Mechanism.paper()
+    box = PoseBox.around(paper_eq20_feasible(mech), 0.1)
+    rng = np.random.default_rng(seed)
+    candidates = reachable_poses(mech, box, n, rng, "uniform")
+    return mech, candidates, reachable_poses(mech, box, m, rng, "uniform")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -95,14 +96,19 @@ class Variant:
     def runs(self) -> list[RunRecord]:
         return [r for runs in self.by_condition.values() for r in runs]
 
-    def ratio(self, levels: tuple[str, ...]) -> float:
-        runs = self.by_condition.get(levels, [])
-        return ratio_of_means(
-            metric_values(runs, RANK_METRIC), metric_values(runs, FLOOR_METRIC)
-        ).ratio
-
+    @cached_property
     def ratios(self) -> dict[tuple[str, ...], float]:
-        return {c: self.ratio(c) for c in self.by_condition}
+        """Per condition, ``mean(after) / mean(floor)`` over its seeds (computed once, after
+        :func:`variants` has filled ``by_condition``)."""
+        return {
+            c: ratio_of_means(
+                metric_values(runs, RANK_METRIC), metric_values(runs, FLOOR_METRIC)
+            ).ratio
+            for c, runs in self.by_condition.items()
+        }
+
+    def ratio(self, levels: tuple[str, ...]) -> float:
+        return self.ratios.get(levels, np.nan)
 
 
 def variants(runs: Sequence[RunRecord]) -> list[Variant]:
@@ -114,8 +120,13 @@ def variants(runs: Sequence[RunRecord]) -> list[Variant]:
     return sorted(out.values(), key=lambda v: (v.guard != NO_GUARD, v.model_config, v.guard))
 
 
+def by_median(variants: Sequence[Variant]) -> list[Variant]:
+    """``variants`` by their median ratio to the floor over the conditions, lowest first."""
+    return sorted(variants, key=lambda v: _ratio_range(v)[0])
+
+
 def _ratio_range(v: Variant) -> tuple[float, float, tuple[str, ...], float, tuple[str, ...]]:
-    ratios = {c: x for c, x in v.ratios().items() if np.isfinite(x)}
+    ratios = {c: x for c, x in v.ratios.items() if np.isfinite(x)}
     if not ratios:
         return np.nan, np.nan, (), np.nan, ()
     lo = min(ratios, key=ratios.__getitem__)
@@ -124,8 +135,9 @@ def _ratio_range(v: Variant) -> tuple[float, float, tuple[str, ...], float, tupl
 
 
 def summary_table(unguarded: Sequence[Variant], guarded: Mapping[str, Variant]) -> md_table:
-    """Per model: the ratio to the floor over the conditions (median, range and where each end
-    lies) and its runs worse than uncompensated, unguarded and guarded."""
+    """Per model, in the order given: the ratio to the floor over the conditions (median,
+    range and where each end lies) and its runs worse than uncompensated, unguarded and
+    guarded."""
     header = [
         "model",
         "conditions × seeds",
@@ -137,7 +149,7 @@ def summary_table(unguarded: Sequence[Variant], guarded: Mapping[str, Variant]) 
         + " / ".join(sorted({f"guard={v.guard}" for v in guarded.values()}) or ["guarded"]),
     ]
     rows = []
-    for v in sorted(unguarded, key=lambda v: _ratio_range(v)[0]):
+    for v in unguarded:
         med, lo, lo_c, hi, hi_c = _ratio_range(v)
         g = guarded.get(v.model_config)
         rows.append(
@@ -177,8 +189,8 @@ def factor_table(unguarded: Sequence[Variant]) -> md_table:
     ]
     header = ["model", *(f"{f.name} {level}".replace("× ", "×") for _, f, level in levels)]
     rows = []
-    for v in sorted(unguarded, key=lambda v: _ratio_range(v)[0]):
-        ratios = v.ratios()
+    for v in unguarded:
+        ratios = v.ratios
         row = [v.label]
         for i, _, level in levels:
             values = [x for c, x in ratios.items() if c[i] == level and np.isfinite(x)]
@@ -192,12 +204,11 @@ def condition_table(
 ) -> md_table:
     """Every condition (rows) × model (columns): the ratio of means over seeds, with the seeds
     worse than uncompensated in brackets where there are any."""
-    ordered = sorted(unguarded, key=lambda v: _ratio_range(v)[0])
-    header = [f.name for f in FACTORS] + [v.label for v in ordered]
+    header = [f.name for f in FACTORS] + [v.label for v in unguarded]
     rows = []
     for c in conditions:
         row = list(c)
-        for v in ordered:
+        for v in unguarded:
             runs = v.by_condition.get(c, [])
             worse = len(worse_than_before(runs))
             row.append(fmt(v.ratio(c), ".3g") + (f" ({worse} worse)" if worse else ""))
@@ -213,18 +224,17 @@ def build_report(
     write_runs_table(runs_table({selection.experiment: selection.runs}), out / RUNS_CSV)
     runs = list(selection.runs)
     all_variants = variants(runs)
-    unguarded = [v for v in all_variants if v.guard == NO_GUARD]
+    unguarded = by_median([v for v in all_variants if v.guard == NO_GUARD])
     guarded = {v.model_config: v for v in all_variants if v.guard != NO_GUARD}
     conditions = sorted(
         {c for v in all_variants for c in v.by_condition},
         key=lambda c: tuple(_order(x) for x in c),
     )
     seeds = sorted({r.seed for r in runs})
-    ordered = sorted(unguarded, key=lambda v: _ratio_range(v)[0])
     ratio_grid_figure(
-        np.array([[v.ratio(c) for v in ordered] for c in conditions], dtype=float),
+        np.array([[v.ratio(c) for v in unguarded] for c in conditions], dtype=float),
         [condition_text(c) for c in conditions],
-        [v.label for v in ordered],
+        [v.label for v in unguarded],
         "Mean position error after / noise floor (ratio of means over seeds)",
         out / FIGURE,
         "after / noise floor",
@@ -234,7 +244,7 @@ def build_report(
         + ", ".join(sorted({condition(r)[i] for r in runs}, key=_order))
         for i, f in enumerate(FACTORS)
     )
-    below = {v.label: sum(x < 1 for x in v.ratios().values() if np.isfinite(x)) for v in ordered}
+    below = {v.label: sum(x < 1 for x in v.ratios.values() if np.isfinite(x)) for v in unguarded}
     below_text = (
         "Below 1 means better than the floor, which is possible: the floor is what the noise "
         "leaves to an unbiased identification of the cell's drawn parameters (the Cramér–Rao "

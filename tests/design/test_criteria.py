@@ -11,25 +11,19 @@ from ppps_bench.design import (
     region_weight,
 )
 from ppps_bench.design.exchange import OBJECTIVES, _Objective
-from ppps_bench.kinematics.mechanism import Mechanism
-from ppps_bench.kinematics.trajectories import paper_eq20_feasible
-from ppps_bench.kinematics.workspace import PoseBox
 from ppps_bench.models.calibration import identifiable_basis
 from ppps_bench.simulation.cell import Cell
-from ppps_bench.simulation.datasets import reachable_poses
 from ppps_bench.simulation.noise_floor import noise_floor
 from ppps_bench.simulation.tracker import LaserTracker, tracker_pose_covariance
+
+from synthetic import reachable_candidates
 
 REL = 1e-9
 
 
 @pytest.fixture(scope="module")
 def case():
-    mech = Mechanism.paper()
-    box = PoseBox.around(paper_eq20_feasible(mech), 0.1)
-    rng = np.random.default_rng(3)
-    cands = reachable_poses(mech, box, 120, rng, "uniform")
-    region = reachable_poses(mech, box, 50, rng, "uniform")
+    mech, cands, region = reachable_candidates(3, 120, 50)
     tracker = LaserTracker()
     info = candidate_information(mech, tracker, cands)
     return mech, tracker, cands, region, info

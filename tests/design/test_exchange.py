@@ -13,20 +13,14 @@ from ppps_bench.design import (
 )
 from ppps_bench.design.exchange import OBJECTIVES, RIDGE, _Objective
 from ppps_bench.design.order import _nearest_neighbour, _two_opt
-from ppps_bench.kinematics.mechanism import Mechanism
-from ppps_bench.kinematics.trajectories import paper_eq20_feasible
-from ppps_bench.kinematics.workspace import PoseBox
-from ppps_bench.simulation.datasets import reachable_poses
 from ppps_bench.simulation.tracker import LaserTracker
+
+from synthetic import reachable_candidates
 
 
 @pytest.fixture(scope="module")
 def case():
-    mech = Mechanism.paper()
-    box = PoseBox.around(paper_eq20_feasible(mech), 0.1)
-    rng = np.random.default_rng(5)
-    cands = reachable_poses(mech, box, 300, rng, "uniform")
-    region = reachable_poses(mech, box, 100, rng, "uniform")
+    mech, cands, region = reachable_candidates(5, 300, 100)
     info = candidate_information(mech, LaserTracker(), cands)
     return mech, cands, info, region_weight(mech, info, region)
 
